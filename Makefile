@@ -1,0 +1,36 @@
+.PHONY: install develop test lint fmt bench clean
+
+PYTHON ?= python3
+
+# Build the extension (release) and install the package with the test tools.
+install:
+	$(PYTHON) -m pip install ".[test]"
+
+# Build the extension in release mode into the source tree (python/drillopt/_core*.so).
+develop:
+	maturin develop --release
+
+test:
+	cargo test --release --workspace
+	$(PYTHON) -m pytest -q
+
+lint:
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	ruff check python tests
+	ruff format --check python tests
+
+fmt:
+	cargo fmt --all
+	ruff format python tests
+	ruff check --fix python tests
+
+bench:
+	cargo bench -p drill-core
+	$(PYTHON) benches/study.py
+
+clean:
+	cargo clean
+	rm -rf build dist .pytest_cache .ruff_cache drillopt-out
+	find python tests -name __pycache__ -type d -prune -exec rm -rf {} +
+	rm -f python/drillopt/_core*.so python/drillopt/_core*.pyd

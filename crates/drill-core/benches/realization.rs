@@ -1,0 +1,74 @@
+//! criterion benchmarks of one 100 s realization (1e5 steps, one thread) and of the Monte Carlo
+//! throughput on 1 and 2 threads. `cargo bench -p drill-core`.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+use std::time::Duration;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use drill_core::model::DynamicModel;
+use drill_core::params::{Basis, ModelKind};
+use drill_core::simulate::{run, Germs, Record};
+use drill_core::{run_monte_carlo, McOptions, Params};
+
+/// the paper's 13-mode model, the default reduced model, and the full-order model.
+fn models() -> Vec<(&'static str, Params)> {
+    let paper = Params::default();
+    let mut default = Params::default();
+    default.model.basis = Basis::ClampedTop;
+    default.model.axial_modes = 6;
+    default.model.torsional_modes = 12;
+    let mut full = Params::default();
+    full.model.kind = ModelKind::Full;
+    full.model.basis = Basis::ClampedTop;
+    vec![
+        ("paper_13_modes", paper),
+        ("default_19_modes", default),
+        ("full_order_241_dofs", full),
+    ]
+}
+
+fn realization(c: &mut Criterion) {
+    let mut g = c.benchmark_group("realization_100s");
+    g.sample_size(10).measurement_time(Duration::from_secs(8));
+    for (name, p) in models() {
+        let model = DynamicModel::new(&p, 100.0, 100e3).unwrap();
+        g.bench_function(name, |b| {
+            b.iter(|| run(&p, &model, &Germs::default(), Record::Nothing, None).unwrap())
+        });
+    }
+    g.finish();
+}
+
+fn monte_carlo(c: &mut Criterion) {
+    let mut g = c.benchmark_group("monte_carlo_paper_13_modes");
+    let count = 16;
+    g.sample_size(10).measurement_time(Duration::from_secs(10));
+    g.throughput(Throughput::Elements(count as u64));
+    let p = Params::default();
+    for threads in [1usize, 2] {
+        let opts = McOptions {
+            first: 0,
+            count,
+            seed: 2010,
+            threads: Some(threads),
+            keep_bit_speed: 0,
+        };
+        g.bench_function(format!("{threads}_threads"), |b| {
+            b.iter(|| {
+                run_monte_carlo(
+                    &p,
+                    100.0,
+                    100e3,
+                    &opts,
+                    &AtomicUsize::new(0),
+                    &AtomicBool::new(false),
+                )
+                .unwrap()
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, realization, monte_carlo);
+criterion_main!(benches);

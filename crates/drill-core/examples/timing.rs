@@ -1,0 +1,25 @@
+//! min-of-N wall time of one realization: `cargo run --release --example timing -- AX TORS [basis] [N]`
+use drill_core::model::DynamicModel;
+use drill_core::params::Basis;
+use drill_core::simulate::{run, Germs, Record};
+use drill_core::Params;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let mut p = Params::default();
+    p.model.axial_modes = a.get(1).map_or(4, |s| s.parse().unwrap());
+    p.model.torsional_modes = a.get(2).map_or(7, |s| s.parse().unwrap());
+    if a.get(3).map(|s| s.as_str()) == Some("clamped-top") {
+        p.model.basis = Basis::ClampedTop;
+    }
+    let reps: usize = a.get(4).map_or(10, |s| s.parse().unwrap());
+    let m = DynamicModel::new(&p, 100.0, 100e3).unwrap();
+    let mut best = f64::MAX;
+    for _ in 0..reps {
+        let t = std::time::Instant::now();
+        let s = run(&p, &m, &Germs::default(), Record::Nothing, None).unwrap();
+        best = best.min(t.elapsed().as_secs_f64());
+        std::hint::black_box(s);
+    }
+    println!("n = {}  best of {reps}: {:.2} ms", m.n, best * 1e3);
+}

@@ -1,0 +1,217 @@
+//! the bit-rock interaction law: Eq. 18 with `Z(ω) = ω / sqrt(ω² + e²)` and its random
+//! version, Eq. 31-35 (SPEC 4).
+
+use crate::params::BitRockParams;
+
+/// axial force `f` (N) and torque `t` (N m) on the bit with their jacobian
+/// `∂(f, t) / ∂(u̇, ω)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BitForces {
+    pub force: f64,
+    pub torque: f64,
+    /// `[[∂f/∂u̇, ∂f/∂ω], [∂t/∂u̇, ∂t/∂ω]]`.
+    pub jacobian: [[f64; 2]; 2],
+}
+
+/// floors of the random law's `A_b` (SPEC 4): `u̇` (m/s) and `ω` (rad/s).
+pub const MIN_PENETRATION_RATE: f64 = 1e-4;
+pub const MIN_BIT_SPEED: f64 = 1e-2;
+
+/// the bit-rock law with its random germ `G_b` (identity for the mean law).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BitRock {
+    pub a1: f64,
+    pub a2: f64,
+    pub a3: f64,
+    pub a4: f64,
+    pub a5: f64,
+    pub e2: f64,
+    /// `G_b` (symmetric, `[[g11, g12], [g12, g22]]`); `None` is the mean law.
+    pub germ: Option<[[f64; 2]; 2]>,
+}
+
+impl BitRock {
+    pub fn new(p: &BitRockParams, germ: Option<[[f64; 2]; 2]>) -> Self {
+        Self {
+            a1: p.a1,
+            a2: p.a2,
+            a3: p.a3,
+            a4: p.a4,
+            a5: p.a5,
+            e2: p.regularization * p.regularization,
+            germ,
+        }
+    }
+
+    /// the mean law, Eq. 18:
+    /// `f = -u̇ / (a_2 Z²) + a_3 ω / (a_2 Z) - a_1 / a_2`,
+    /// `t = -u̇ a_4 Z² / ω - a_5 Z`, with `1/Z² = 1 + e²/ω²`, `ω/Z = sqrt(ω² + e²)` and
+    /// `Z²/ω = ω / (ω² + e²)`.
+    #[inline]
+    pub fn mean(&self, ud: f64, w: f64) -> BitForces {
+        // two divisions and one square root, independent of each other.
+        let w2 = w * w;
+        let r2 = w2 + self.e2;
+        let inv_r2 = 1.0 / r2;
+        let inv_w = 1.0 / w;
+        let r = r2.sqrt();
+        let inv_r = r * inv_r2;
+        let inv_w2 = inv_w * inv_w;
+        let inv_a2 = 1.0 / self.a2;
+        let inv_z2 = 1.0 + self.e2 * inv_w2;
+        let force = (-ud * inv_z2 + self.a3 * r - self.a1) * inv_a2;
+        let df_dud = -inv_z2 * inv_a2;
+        let df_dw = (2.0 * ud * self.e2 * inv_w2 * inv_w + self.a3 * w * inv_r) * inv_a2;
+        let h = w * inv_r2;
+        let z = w * inv_r;
+        let torque = -self.a4 * ud * h - self.a5 * z;
+        let dt_dud = -self.a4 * h;
+        let dt_dw =
+            -self.a4 * ud * (self.e2 - w2) * inv_r2 * inv_r2 - self.a5 * self.e2 * inv_r2 * inv_r;
+        BitForces {
+            force,
+            torque,
+            jacobian: [[df_dud, df_dw], [dt_dud, dt_dw]],
+        }
+    }
+
+    /// the law with `G_b` (Eq. 35, SPEC 4): `F_1 = G_11 f - G_12 s_1 s_2 ω`,
+    /// `F_2 = G_22 t - G_21 s_1 s_2 u̇`, `s_1 = sqrt(max(-f,0) / max(u̇, 1e-4))`,
+    /// `s_2 = sqrt(max(-t,0) / max(ω, 1e-2))`.
+    #[inline]
+    pub fn eval(&self, ud: f64, w: f64) -> BitForces {
+        let m = self.mean(ud, w);
+        let Some(g) = self.germ else { return m };
+        let [[f_u, f_w], [t_u, t_w]] = m.jacobian;
+        // A_1 = max(-f, 0) / max(u̇, ε_u) and its gradient.
+        let (n1, dn1) = if -m.force > 0.0 {
+            (-m.force, [-f_u, -f_w])
+        } else {
+            (0.0, [0.0, 0.0])
+        };
+        let (d1, dd1) = if ud > MIN_PENETRATION_RATE {
+            (ud, [1.0, 0.0])
+        } else {
+            (MIN_PENETRATION_RATE, [0.0, 0.0])
+        };
+        let (n2, dn2) = if -m.torque > 0.0 {
+            (-m.torque, [-t_u, -t_w])
+        } else {
+            (0.0, [0.0, 0.0])
+        };
+        let (d2, dd2) = if w > MIN_BIT_SPEED {
+            (w, [0.0, 1.0])
+        } else {
+            (MIN_BIT_SPEED, [0.0, 0.0])
+        };
+        let a1 = n1 / d1;
+        let a2 = n2 / d2;
+        let s = (a1 * a2).sqrt();
+        let mut ds = [0.0; 2];
+        if s > 0.0 {
+            for k in 0..2 {
+                let da1 = (dn1[k] * d1 - n1 * dd1[k]) / (d1 * d1);
+                let da2 = (dn2[k] * d2 - n2 * dd2[k]) / (d2 * d2);
+                ds[k] = (da1 * a2 + a1 * da2) / (2.0 * s);
+            }
+        }
+        let force = g[0][0] * m.force - g[0][1] * s * w;
+        let torque = g[1][1] * m.torque - g[1][0] * s * ud;
+        BitForces {
+            force,
+            torque,
+            jacobian: [
+                [
+                    g[0][0] * f_u - g[0][1] * w * ds[0],
+                    g[0][0] * f_w - g[0][1] * (w * ds[1] + s),
+                ],
+                [
+                    g[1][1] * t_u - g[1][0] * (ud * ds[0] + s),
+                    g[1][1] * t_w - g[1][0] * ud * ds[1],
+                ],
+            ],
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law(germ: Option<[[f64; 2]; 2]>) -> BitRock {
+        BitRock::new(&BitRockParams::default(), germ)
+    }
+
+    fn check_jacobian(b: &BitRock, ud: f64, w: f64) {
+        let j = b.eval(ud, w).jacobian;
+        let steps = [1e-7 * ud.abs().max(1e-4), 1e-7 * w.abs().max(1e-2)];
+        for k in 0..2 {
+            let (mut p, mut m) = ([ud, w], [ud, w]);
+            p[k] += steps[k];
+            m[k] -= steps[k];
+            let fp = b.eval(p[0], p[1]);
+            let fm = b.eval(m[0], m[1]);
+            let df = (fp.force - fm.force) / (2.0 * steps[k]);
+            let dt = (fp.torque - fm.torque) / (2.0 * steps[k]);
+            assert!(
+                (df - j[0][k]).abs() <= 1e-5 * df.abs().max(1.0),
+                "df/dx{k}: {df} vs {}",
+                j[0][k]
+            );
+            assert!(
+                (dt - j[1][k]).abs() <= 1e-5 * dt.abs().max(1.0),
+                "dt/dx{k}: {dt} vs {}",
+                j[1][k]
+            );
+        }
+    }
+
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let g = [[1.01, 0.004], [0.004, 0.99]];
+        for &(ud, w) in &[
+            (3e-3, 10.0),
+            (1e-3, 1.5),
+            (-2e-3, 8.0),
+            (5e-3, 0.5),
+            (5e-5, 0.005),
+        ] {
+            check_jacobian(&law(None), ud, w);
+            check_jacobian(&law(Some(g)), ud, w);
+        }
+    }
+
+    #[test]
+    fn law_inverts_eq17_away_from_regularization() {
+        // for ω >> e, Z ≈ 1 and u̇ = -a1 - a2 f + a3 ω.
+        let b = law(None);
+        let (ud, w) = (3e-3, 200.0);
+        let f = b.mean(ud, w).force;
+        let z2 = w * w / (w * w + b.e2);
+        let back = z2 * (-b.a1 - b.a2 * f) + b.a3 * w * z2.sqrt();
+        assert!((back - ud).abs() < 1e-12);
+    }
+
+    #[test]
+    fn identity_germ_equals_mean_law_in_normal_drilling() {
+        let b = law(Some([[1.0, 0.0], [0.0, 1.0]]));
+        let m = law(None).mean(3.2e-3, 10.0);
+        let r = b.eval(3.2e-3, 10.0);
+        assert_eq!(m.force, r.force);
+        assert_eq!(m.torque, r.torque);
+    }
+
+    #[test]
+    fn random_law_equals_lt_g_l_in_normal_drilling() {
+        // F = -L_bᵀ G_b L_b ẋ with L_b = diag(s1, s2), A_b = diag(-f/u̇, -t/ω).
+        let g = [[1.02, 0.01], [0.01, 0.97]];
+        let (ud, w) = (3e-3, 9.0);
+        let m = law(None).mean(ud, w);
+        let (s1, s2) = ((-m.force / ud).sqrt(), (-m.torque / w).sqrt());
+        let f1 = -(g[0][0] * s1 * s1 * ud + g[0][1] * s1 * s2 * w);
+        let f2 = -(g[1][0] * s1 * s2 * ud + g[1][1] * s2 * s2 * w);
+        let r = law(Some(g)).eval(ud, w);
+        assert!((r.force - f1).abs() < 1e-9 * f1.abs());
+        assert!((r.torque - f2).abs() < 1e-9 * f2.abs());
+    }
+}

@@ -1,0 +1,145 @@
+//! the Monte Carlo runner (Section 3.3): realizations in parallel with rayon, each on its own
+//! random stream, so that the results do not depend on the number of threads.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+
+use crate::error::{DrillError, Result};
+use crate::germ::{realization_rng, sample_germ};
+use crate::metrics::Metrics;
+use crate::model::{DynamicModel, Structure};
+use crate::params::Params;
+use crate::simulate::{run, Germs, Record};
+
+/// one realization's metrics and, when kept, its decimated `(time, bit speed)`.
+type Outcome = (
+    std::result::Result<Metrics, DrillError>,
+    Option<(Vec<f64>, Vec<f64>)>,
+);
+
+#[derive(Debug, Clone)]
+pub struct McOptions {
+    /// index of the first realization (realization `j` uses stream `j`).
+    pub first: usize,
+    pub count: usize,
+    pub seed: u64,
+    /// worker threads; `None`: rayon's default (the number of cores).
+    pub threads: Option<usize>,
+    /// keep the decimated bit speed of the first `keep_bit_speed` realizations.
+    pub keep_bit_speed: usize,
+}
+
+#[derive(Debug, Clone)]
+pub struct McOutput {
+    /// one entry per realization, in order.
+    pub results: Vec<std::result::Result<Metrics, DrillError>>,
+    pub time: Vec<f64>,
+    pub bit_speed: Vec<Vec<f64>>,
+}
+
+/// the germs of realization `j` for a model of `n` modes and `rigid` rigid modes.
+pub fn draw_germs(params: &Params, n: usize, rigid: usize, seed: u64, j: u64) -> Result<Germs> {
+    let u = &params.uncertainty;
+    let draw = |k: u32, p: usize, delta: f64| -> Result<Option<Vec<f64>>> {
+        if delta == 0.0 {
+            return Ok(None);
+        }
+        let mut rng = realization_rng(seed, j, k);
+        sample_germ(p, delta, &mut rng).map(Some)
+    };
+    let bit = draw(3, 2, u.bit_rock)?.map(|g| [[g[0], g[1]], [g[2], g[3]]]);
+    Ok(Germs {
+        mass: draw(0, n, u.mass)?,
+        damping: draw(1, n, u.damping)?,
+        stiffness: draw(2, n - rigid, u.stiffness)?,
+        bit_rock: bit,
+    })
+}
+
+/// runs realizations `first .. first + count` at `rpm` (rev/min) and `f_c = wob` (N).
+/// `progress` counts finished realizations; setting `cancel` stops every worker within
+/// about a thousand time steps and returns `DrillError::Cancelled`.
+pub fn run_monte_carlo(
+    params: &Params,
+    rpm: f64,
+    wob: f64,
+    opts: &McOptions,
+    progress: &AtomicUsize,
+    cancel: &AtomicBool,
+) -> Result<McOutput> {
+    let model = DynamicModel::new(params, rpm, wob)?;
+    let (n, rigid) = match &model.structure {
+        Structure::Modal { omega, rigid, .. } => (omega.len(), *rigid),
+        Structure::Full { .. } => {
+            let u = &params.uncertainty;
+            for (field, d) in [
+                ("uncertainty.mass", u.mass),
+                ("uncertainty.damping", u.damping),
+                ("uncertainty.stiffness", u.stiffness),
+            ] {
+                if d != 0.0 {
+                    return Err(DrillError::invalid(
+                        field,
+                        format!(
+                            "must be 0 with model.kind = \"full\": the nonparametric structural \
+                             uncertainties act on a reduced model, got {d}"
+                        ),
+                    ));
+                }
+            }
+            (model.n, 0)
+        }
+    };
+    let one = |i: usize| -> Outcome {
+        if cancel.load(Ordering::Relaxed) {
+            return (Err(DrillError::Cancelled), None);
+        }
+        let j = (opts.first + i) as u64;
+        let keep = i < opts.keep_bit_speed;
+        let out = draw_germs(params, n, rigid, opts.seed, j).and_then(|germs| {
+            run(
+                params,
+                &model,
+                &germs,
+                if keep {
+                    Record::BitSpeed
+                } else {
+                    Record::Nothing
+                },
+                Some(cancel),
+            )
+        });
+        progress.fetch_add(1, Ordering::Relaxed);
+        match out {
+            Ok(sim) => {
+                let h = keep.then_some((sim.history.time, sim.history.bit_speed));
+                (Ok(sim.metrics), h)
+            }
+            Err(e) => (Err(e), None),
+        }
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| DrillError::Numerical(format!("thread pool: {e}")))?;
+    let all: Vec<_> = pool.install(|| (0..opts.count).into_par_iter().map(one).collect());
+    if cancel.load(Ordering::Relaxed) {
+        return Err(DrillError::Cancelled);
+    }
+    let mut time = Vec::new();
+    let mut bit_speed = Vec::new();
+    let mut results = Vec::with_capacity(all.len());
+    for (r, h) in all {
+        if let Some((t, w)) = h {
+            time = t;
+            bit_speed.push(w);
+        }
+        results.push(r);
+    }
+    Ok(McOutput {
+        results,
+        time,
+        bit_speed,
+    })
+}

@@ -1,0 +1,496 @@
+"""Command line interface: ``drillopt simulate | mc | verify | optimize``.
+
+Weights on bit are given in kN and speeds in RPM, as in the paper. Every subcommand takes the
+configuration flags (``--preset``, ``--config FILE``, ``--set section.key=value`` and a few
+shortcuts such as ``--model full``). Bad input exits with status 2 and a one-line message that
+names the offending field; Ctrl-C exits with status 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from drillopt.config import PRESETS, Config
+
+__all__ = ["METRIC_UNITS", "build_config", "build_parser", "main"]
+
+#: Public units of the metrics (docs/architecture.md), in display order.
+METRIC_UNITS: dict[str, str] = {
+    "rate_of_penetration": "m/s",
+    "stick_slip_factor": "-",
+    "von_mises_max": "MPa",
+    "stress_amplitude": "MPa",
+    "stress_mean": "MPa",
+    "fatigue_cycles": "-",
+    "fatigue_damage": "-",
+    "bit_speed_min": "rad/s",
+    "bit_speed_max": "rad/s",
+    "weight_on_bit_mean": "N",
+    "bounce_fraction": "-",
+    "stick_fraction": "-",
+    "drilled_length": "m",
+    "displacement_norm_integral": "m^2 s",
+    "newton_iterations_max": "-",
+    "wall_time_s": "s",
+}
+
+_PROG = "drillopt"
+
+
+class _UsageError(ValueError):
+    """Bad command line value (reported like any ValueError: exit status 2)."""
+
+
+# --------------------------------------------------------------------------------------------
+# Parser
+# --------------------------------------------------------------------------------------------
+
+
+def _add_config_flags(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("configuration")
+    g.add_argument(
+        "--preset",
+        choices=PRESETS,
+        default=None,
+        help="base preset (default: 'default', or the file's 'preset' key with --config)",
+    )
+    g.add_argument("--config", metavar="FILE", help="TOML file; its keys override the preset")
+    g.add_argument("--model", choices=["reduced", "full"], help="model.kind")
+    g.add_argument("--basis", choices=["free-free", "clamped-top"], help="model.basis")
+    g.add_argument("--axial-modes", type=int, metavar="N", help="model.axial_modes")
+    g.add_argument("--torsional-modes", type=int, metavar="N", help="model.torsional_modes")
+    g.add_argument("--dt", type=float, metavar="S", help="integration.time_step (s)")
+    g.add_argument(
+        "--cycles", choices=["crossings", "revolutions", "rainflow"], help="fatigue.cycles"
+    )
+    g.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override any key (VALUE is a TOML value, e.g. integration.duration=10 or "
+        "study.rpm=[90,100]); repeatable",
+    )
+
+
+def _add_point_flags(parser: argparse.ArgumentParser, *, required: bool) -> None:
+    kw: dict[str, Any] = {"required": True} if required else {"default": 100.0}
+    parser.add_argument("--rpm", type=float, help="top speed omega_RPM (RPM)", **kw)
+    parser.add_argument("--wob", type=float, help="weight on bit f_c (kN)", **kw)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argparse parser of the ``drillopt`` command."""
+    parser = argparse.ArgumentParser(
+        prog=_PROG,
+        description="Drill-string dynamics and robust optimisation of the rate of penetration "
+        "(Ritto, Soize, Sampaio 2010).",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    p = sub.add_parser("simulate", help="one deterministic simulation")
+    _add_point_flags(p, required=True)
+    _add_config_flags(p)
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
+    p.add_argument("--plot", metavar="DIR", help="write Figs 3-6 (PNG) to DIR")
+    p.set_defaults(func=_cmd_simulate)
+
+    p = sub.add_parser("mc", help="Monte Carlo simulation of the stochastic model at one point")
+    _add_point_flags(p, required=True)
+    p.add_argument("--samples", type=int, metavar="N", help="realizations (default: study.samples)")
+    p.add_argument("--seed", type=int, metavar="S", help="seed (default: study.seed)")
+    p.add_argument("--threads", type=int, metavar="T", help="worker threads (default: all cores)")
+    _add_config_flags(p)
+    p.add_argument("--json", action="store_true", help="print samples, metrics and summary")
+    p.add_argument("--plot", metavar="DIR", help="write Figs 11-12 and histograms to DIR")
+    p.set_defaults(func=_cmd_mc)
+
+    p = sub.add_parser("verify", help="compare the engine with the check values of the spec")
+    _add_point_flags(p, required=False)
+    _add_config_flags(p)
+    p.set_defaults(func=_cmd_verify)
+
+    p = sub.add_parser("optimize", help="deterministic and robust optimisation over the grid")
+    _add_config_flags(p)
+    p.add_argument("--samples", type=int, metavar="N", help="realizations per design point")
+    p.add_argument("--seed", type=int, metavar="S", help="study seed")
+    p.add_argument("--out", metavar="DIR", default="drillopt-out", help="output directory")
+    p.add_argument("--refine", type=int, metavar="K", help="grid refinements (default: study)")
+    p.add_argument(
+        "--deterministic-only", action="store_true", help="skip the robust (stochastic) problem"
+    )
+    p.add_argument("--threads", type=int, metavar="T", help="worker threads per process")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler address")
+    p.set_defaults(func=_cmd_optimize)
+    return parser
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("drillopt")
+    except Exception:  # not installed (source tree)
+        return "0.1.0"
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration from the flags
+# --------------------------------------------------------------------------------------------
+
+
+def _parse_value(text: str) -> Any:
+    """A ``--set`` value: a TOML value if it parses as one, else the bare string."""
+    from drillopt.config import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def build_config(args: argparse.Namespace) -> Config:
+    """The :class:`Config` given by the configuration flags of ``args``."""
+    if args.config:
+        cfg = Config.from_toml(args.config, preset=args.preset)
+    else:
+        cfg = Config.preset(args.preset or "default")
+    updates: dict[str, Any] = {}
+    for item in args.overrides:
+        key, eq, value = item.partition("=")
+        key = key.strip()
+        if not eq or "." not in key:
+            raise _UsageError(f"--set expects SECTION.KEY=VALUE, got {item!r}")
+        updates[key] = _parse_value(value.strip())
+    shortcuts = {
+        "model.kind": args.model,
+        "model.basis": args.basis,
+        "model.axial_modes": args.axial_modes,
+        "model.torsional_modes": args.torsional_modes,
+        "integration.time_step": args.dt,
+        "fatigue.cycles": args.cycles,
+    }
+    updates.update({k: v for k, v in shortcuts.items() if v is not None})
+    return cfg.replace(updates) if updates else cfg
+
+
+def _positive(name: str, value: float | int | None, *, unit: str = "") -> None:
+    if value is None:
+        return
+    if not (math.isfinite(value) and value > 0):
+        suffix = f" ({unit})" if unit else ""
+        raise _UsageError(f"{name} must be a finite number > 0{suffix}, got {value!r}")
+
+
+def _non_negative_int(name: str, value: int | None) -> None:
+    if value is not None and value < 0:
+        raise _UsageError(f"{name} must be >= 0, got {value!r}")
+
+
+def _check_point(args: argparse.Namespace) -> None:
+    _positive("--rpm", args.rpm, unit="RPM")
+    _positive("--wob", args.wob, unit="kN")
+
+
+# --------------------------------------------------------------------------------------------
+# Output helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _jsonable(obj: Any) -> Any:
+    """Plain JSON data: numpy scalars and arrays to Python, NaN and infinities to None."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (str, bool)) or obj is None:
+        return obj
+    if hasattr(obj, "tolist") and not isinstance(obj, (int, float)):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, int):
+        return obj
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    try:
+        value = float(obj)
+    except (TypeError, ValueError):
+        return str(obj)
+    return value if math.isfinite(value) else None
+
+
+def _dump_json(obj: Any) -> str:
+    return json.dumps(_jsonable(obj), allow_nan=False)
+
+
+def _ordered_keys(keys: Sequence[str] | Any) -> list[str]:
+    keys = list(keys)
+    known = [k for k in METRIC_UNITS if k in keys]
+    return known + sorted(k for k in keys if k not in METRIC_UNITS)
+
+
+def _fmt(value: Any) -> str:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return str(value)
+    return "nan" if math.isnan(v) else f"{v:.6g}"
+
+
+def _describe_config(cfg: Config) -> str:
+    m, i = cfg.model, cfg.integration
+    modes = "" if m.kind == "full" else f", {m.axial_modes} axial + {m.torsional_modes} torsional"
+    return (
+        f"model {m.kind} ({m.basis}{modes}), dt {i.time_step:g} s, "
+        f"T {i.duration:g} s, window ({i.window_start:g}, {i.window_end:g}) s"
+    )
+
+
+def _metrics_table(metrics: Mapping[str, Any]) -> str:
+    keys = _ordered_keys(metrics.keys())
+    width = max((len(k) for k in keys), default=10)
+    lines = []
+    for k in keys:
+        unit = METRIC_UNITS.get(k, "")
+        lines.append(f"  {k:<{width}}  {_fmt(metrics[k]):>12}  {unit}")
+    return "\n".join(lines)
+
+
+def _note(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------------
+# Subcommands
+# --------------------------------------------------------------------------------------------
+
+
+def _window(cfg: Config) -> tuple[float, float]:
+    return (cfg.integration.window_start, cfg.integration.window_end)
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    _check_point(args)
+    cfg = build_config(args)
+    from drillopt.engine import simulate
+
+    result = simulate(rpm=args.rpm, wob=args.wob, config=cfg)
+    if args.plot:
+        from drillopt.plots import plot_simulation
+
+        paths = plot_simulation(result, args.plot, rpm=args.rpm, wob=args.wob, window=_window(cfg))
+        _note(f"wrote {len(paths)} figure(s) to {args.plot}")
+    if args.json:
+        print(_dump_json(result.metrics))
+    else:
+        print(f"simulate: {args.rpm:g} RPM, {args.wob:g} kN; {_describe_config(cfg)}")
+        print(_metrics_table(result.metrics))
+    return 0
+
+
+def _cmd_mc(args: argparse.Namespace) -> int:
+    _check_point(args)
+    _positive("--samples", args.samples)
+    _non_negative_int("--seed", args.seed)
+    _positive("--threads", args.threads)
+    cfg = build_config(args)
+    samples = args.samples if args.samples is not None else cfg.study.samples
+    seed = args.seed if args.seed is not None else cfg.study.seed
+    from tqdm import tqdm
+
+    from drillopt.engine import monte_carlo
+
+    bar = tqdm(
+        total=samples,
+        desc="realizations",
+        unit="run",
+        file=sys.stderr,
+        disable=args.json or not sys.stderr.isatty(),
+    )
+
+    def progress(done: int) -> None:
+        bar.update(max(0, int(done) - bar.n))
+
+    kwargs: dict[str, Any] = {}
+    if args.plot:
+        kwargs["keep_bit_speed"] = min(samples, 10)
+    try:
+        result = monte_carlo(
+            rpm=args.rpm,
+            wob=args.wob,
+            samples=samples,
+            seed=seed,
+            config=cfg,
+            threads=args.threads,
+            progress=progress,
+            **kwargs,
+        )
+    finally:
+        bar.close()
+    for failure in list(getattr(result, "failures", []) or [])[:10]:
+        _note(f"warning: realization failed: {failure}")
+    if args.plot:
+        from drillopt.plots import plot_monte_carlo
+
+        paths = plot_monte_carlo(
+            result,
+            args.plot,
+            risk=cfg.limits.risk,
+            confidence=cfg.limits.confidence,
+            rpm=args.rpm,
+            wob=args.wob,
+        )
+        _note(f"wrote {len(paths)} figure(s) to {args.plot}")
+    if args.json:
+        out = {
+            "samples": int(result.samples),
+            "seed": int(result.seed),
+            "metrics": dict(result.metrics),
+            "summary": result.summary,
+        }
+        print(_dump_json(out))
+    else:
+        print(
+            f"mc: {args.rpm:g} RPM, {args.wob:g} kN, {samples} realizations, seed {seed}; "
+            f"{_describe_config(cfg)}"
+        )
+        print(_summary_text(result.summary))
+        print(_mc_table(result))
+    return 0
+
+
+def _summary_text(summary: Mapping[str, Any]) -> str:
+    lines = [f"  failed realizations: {summary.get('failed', 0)} of {summary.get('samples', '?')}"]
+    conf = summary.get("confidence")
+    ci = f"{_fmt(float(conf) * 100)} % CI" if conf is not None else "CI"
+    j = summary.get("J")
+    if isinstance(j, Mapping):
+        lines.append(
+            f"  J = E[rate_of_penetration] = {_fmt(j.get('value'))} m/s"
+            f"  ({ci} {_fmt(j.get('low'))} .. {_fmt(j.get('high'))})"
+        )
+    for key, q in (summary.get("quantiles") or {}).items():
+        if not isinstance(q, Mapping):
+            continue
+        unit = METRIC_UNITS.get(key, "")
+        unit = "" if unit == "-" else f" {unit}"
+        lines.append(
+            f"  {_fmt(q.get('level'))} quantile of {key} = {_fmt(q.get('value'))}{unit}"
+            f"  ({ci} {_fmt(q.get('low'))} .. {_fmt(q.get('high'))})"
+        )
+    return "\n".join(lines)
+
+
+def _mc_table(result: Any) -> str:
+    import numpy as np
+
+    keys = _ordered_keys(result.metrics.keys())
+    width = max((len(k) for k in keys), default=10)
+    head = f"  {'metric':<{width}}  {'mean':>12}  {'std':>12}  {'min':>12}  {'max':>12}  unit"
+    lines = [head]
+    for k in keys:
+        x = np.asarray(result.metrics[k], dtype=float)
+        x = x[np.isfinite(x)]
+        if x.size:
+            stats = (x.mean(), x.std(ddof=1) if x.size > 1 else 0.0, x.min(), x.max())
+        else:
+            stats = (math.nan,) * 4
+        cells = "  ".join(f"{_fmt(s):>12}" for s in stats)
+        lines.append(f"  {k:<{width}}  {cells}  {METRIC_UNITS.get(k, '')}")
+    return "\n".join(lines)
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    _check_point(args)
+    cfg = build_config(args)
+    from drillopt.engine import format_verify, verify
+
+    report = verify(rpm=args.rpm, wob=args.wob, config=cfg)
+    print(format_verify(report))
+    # A report that says it failed (``ok`` false) gives exit status 1.
+    ok = report.get("ok") if isinstance(report, Mapping) else getattr(report, "ok", None)
+    return 1 if ok is not None and not bool(ok) else 0
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    _positive("--samples", args.samples)
+    _non_negative_int("--seed", args.seed)
+    _non_negative_int("--refine", args.refine)
+    _positive("--threads", args.threads)
+    cfg = build_config(args)
+    study_updates = {
+        "study.samples": args.samples,
+        "study.seed": args.seed,
+        "study.refine": args.refine,
+    }
+    study_updates = {k: v for k, v in study_updates.items() if v is not None}
+    if study_updates:
+        cfg = cfg.replace(study_updates)
+    from drillopt.study import format_summary, run_study
+
+    result = run_study(
+        config=cfg,
+        out=Path(args.out),
+        samples=cfg.study.samples,
+        seed=cfg.study.seed,
+        refine=cfg.study.refine,
+        deterministic_only=args.deterministic_only,
+        threads=args.threads,
+        scheduler=args.scheduler,
+        progress=True,
+    )
+    print(format_summary(result))
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# Entry point
+# --------------------------------------------------------------------------------------------
+
+_OWN_MODULES = {"drillopt._core", "drillopt.engine", "drillopt.study", "drillopt.plots"}
+
+
+def _is_drill_error(exc: BaseException) -> bool:
+    core = sys.modules.get("drillopt._core")
+    drill_error = getattr(core, "DrillError", None)
+    return isinstance(drill_error, type) and isinstance(exc, drill_error)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``drillopt`` command; returns the exit status."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, usage errors (argparse exits with 2)
+        code = exc.code
+        return code if isinstance(code, int) else (0 if code is None else 2)
+    try:
+        return int(args.func(args))
+    except KeyboardInterrupt:
+        _note(f"{_PROG}: interrupted")
+        return 130
+    except Exception as exc:
+        if isinstance(exc, ValueError) or _is_drill_error(exc):
+            _note(f"{_PROG} {args.command}: error: {exc}")
+            return 2
+        if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OWN_MODULES:
+            _note(
+                f"{_PROG} {args.command}: error: {exc.name} is not available ({exc}); "
+                "build the engine with `maturin develop --release` or `pip install .`"
+            )
+            return 1
+        if isinstance(exc, OSError):
+            _note(f"{_PROG} {args.command}: error: {exc}")
+            return 1
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,462 @@
+"""The ``drillopt`` command line: flags to config, JSON output, errors, plots.
+
+The first part replaces ``drillopt.engine`` / ``drillopt.study`` by fakes (no extension needed)
+to check the plumbing; the second part runs the real engine on a 3 s simulation.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drillopt.cli import METRIC_UNITS, main
+from drillopt.config import Config
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+#: The metric keys of docs/architecture.md (the output may hold more).
+DOCUMENTED_METRICS = {
+    "rate_of_penetration",
+    "stick_slip_factor",
+    "von_mises_max",
+    "stress_amplitude",
+    "stress_mean",
+    "fatigue_cycles",
+    "fatigue_damage",
+    "bit_speed_min",
+    "bit_speed_max",
+    "weight_on_bit_mean",
+    "bounce_fraction",
+    "stick_fraction",
+    "drilled_length",
+    "displacement_norm_integral",
+    "wall_time_s",
+}
+
+
+def strict_json(text: str):
+    """Parse exactly one JSON document; NaN / Infinity tokens are an error."""
+
+    def no_constants(token):
+        raise AssertionError(f"non-standard JSON constant {token}")
+
+    return json.loads(text, parse_constant=no_constants)
+
+
+def test_documented_units_cover_metrics():
+    assert DOCUMENTED_METRICS <= set(METRIC_UNITS)
+    assert METRIC_UNITS["von_mises_max"] == "MPa"
+    assert METRIC_UNITS["rate_of_penetration"] == "m/s"
+
+
+# --------------------------------------------------------------------------------------------
+# Fakes
+# --------------------------------------------------------------------------------------------
+
+
+class FakeDrillError(ArithmeticError):
+    """Stands for drillopt._core.DrillError (not a ValueError)."""
+
+
+def fake_metrics() -> dict[str, float]:
+    m = {k: 1.0 for k in DOCUMENTED_METRICS}
+    m["fatigue_damage"] = math.nan
+    return m
+
+
+@pytest.fixture
+def fake_engine(monkeypatch):
+    calls: dict[str, dict] = {}
+    behaviour: dict[str, BaseException | None] = {"raise": None}
+    mod = types.ModuleType("drillopt.engine")
+
+    def maybe_raise():
+        if behaviour["raise"] is not None:
+            raise behaviour["raise"]
+
+    def simulate(rpm, wob, config=None):
+        calls["simulate"] = {"rpm": rpm, "wob": wob, "config": config}
+        maybe_raise()
+        return types.SimpleNamespace(metrics=fake_metrics(), history={})
+
+    def monte_carlo(rpm, wob, samples, seed, config=None, threads=None, progress=None, **kwargs):
+        calls["monte_carlo"] = {
+            "rpm": rpm,
+            "wob": wob,
+            "samples": samples,
+            "seed": seed,
+            "config": config,
+            "threads": threads,
+            **kwargs,
+        }
+        maybe_raise()
+        if progress is not None:
+            progress(1)
+            progress(samples)
+        metrics = {k: np.arange(samples, dtype=float) for k in DOCUMENTED_METRICS}
+        metrics["fatigue_damage"][0] = np.nan
+        ok = np.ones(samples, dtype=bool)
+        ok[0] = False
+        summary = {
+            "samples": samples,
+            "failed": 1,
+            "risk": 0.1,
+            "confidence": 0.95,
+            "J": {"value": np.float64(3.2e-3), "low": 3.1e-3, "high": np.nan},
+            "quantiles": {"von_mises_max": {"level": 0.9, "value": 190.0, "low": 1, "high": 2}},
+        }
+        return types.SimpleNamespace(
+            metrics=metrics,
+            ok=ok,
+            failures=[(0, seed, "diverged")],
+            summary=summary,
+            seed=np.uint64(seed),
+            samples=samples,
+            first=0,
+        )
+
+    def verify(rpm, wob, config=None):
+        calls["verify"] = {"rpm": rpm, "wob": wob, "config": config}
+        maybe_raise()
+        return types.SimpleNamespace(ok=behaviour.get("verify_ok", True), rows=[])
+
+    def format_verify(report):
+        return "VERIFY REPORT ok=" + str(report.ok)
+
+    mod.simulate, mod.monte_carlo = simulate, monte_carlo
+    mod.verify, mod.format_verify = verify, format_verify
+    monkeypatch.setitem(sys.modules, "drillopt.engine", mod)
+    fake_core = types.ModuleType("drillopt._core")
+    fake_core.DrillError = FakeDrillError
+    monkeypatch.setitem(sys.modules, "drillopt._core", fake_core)
+    return types.SimpleNamespace(calls=calls, behaviour=behaviour)
+
+
+@pytest.fixture
+def fake_study(monkeypatch):
+    calls: dict[str, dict] = {}
+    mod = types.ModuleType("drillopt.study")
+
+    def run_study(**kwargs):
+        calls["run_study"] = kwargs
+        return "RESULT"
+
+    def format_summary(result):
+        return f"SUMMARY OF {result}"
+
+    mod.run_study, mod.format_summary = run_study, format_summary
+    monkeypatch.setitem(sys.modules, "drillopt.study", mod)
+    return calls
+
+
+# --------------------------------------------------------------------------------------------
+# Plumbing (fakes, no extension needed)
+# --------------------------------------------------------------------------------------------
+
+
+def test_simulate_flags_reach_engine(fake_engine, capsys):
+    argv = [
+        "simulate", "--rpm", "90", "--wob", "105", "--preset", "paper",
+        "--model", "full", "--basis", "clamped-top", "--axial-modes", "3",
+        "--torsional-modes", "5", "--dt", "5e-4", "--cycles", "rainflow",
+        "--set", "integration.duration=3", "--set", "limits.risk=0.05", "--json",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    call = fake_engine.calls["simulate"]
+    assert call["rpm"] == 90.0 and call["wob"] == 105.0  # kN passed through
+    cfg: Config = call["config"]
+    assert cfg.model.kind == "full" and cfg.model.basis == "clamped-top"
+    assert (cfg.model.axial_modes, cfg.model.torsional_modes) == (3, 5)
+    assert cfg.integration.time_step == 5e-4
+    assert cfg.integration.duration == 3.0
+    assert cfg.fatigue.cycles == "rainflow"
+    assert cfg.limits.risk == 0.05
+    assert cfg.string == Config.paper().string
+    out = strict_json(capsys.readouterr().out)
+    assert set(out) == DOCUMENTED_METRICS
+    assert out["fatigue_damage"] is None  # NaN -> null
+
+
+def test_simulate_default_preset(fake_engine, capsys):
+    assert main(["simulate", "--rpm", "100", "--wob", "100"]) == 0
+    assert fake_engine.calls["simulate"]["config"] == Config.default()
+    out = capsys.readouterr().out
+    assert "rate_of_penetration" in out and "m/s" in out and "MPa" in out
+
+
+def test_simulate_config_file_and_preset_flag(fake_engine, short_toml):
+    assert main(["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]) == 0
+    cfg = fake_engine.calls["simulate"]["config"]
+    assert cfg.integration.duration == 3.0 and cfg.model == Config.default().model
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]
+    assert main([*argv, "--preset", "paper"]) == 0
+    cfg = fake_engine.calls["simulate"]["config"]
+    assert cfg.integration.duration == 3.0 and cfg.model == Config.paper().model
+
+
+def test_mc_json_shape(fake_engine, capsys):
+    argv = ["mc", "--rpm", "100", "--wob", "95", "--samples", "4", "--seed", "7"]
+    assert main([*argv, "--threads", "2", "--json"]) == 0
+    call = fake_engine.calls["monte_carlo"]
+    assert (call["samples"], call["seed"], call["threads"], call["wob"]) == (4, 7, 2, 95.0)
+    captured = capsys.readouterr()
+    out = strict_json(captured.out)
+    assert set(out) == {"samples", "seed", "metrics", "summary"}
+    assert out["samples"] == 4 and out["seed"] == 7
+    assert set(out["metrics"]) == DOCUMENTED_METRICS
+    assert out["metrics"]["fatigue_damage"] == [None, 1.0, 2.0, 3.0]
+    assert out["summary"]["J"] == {"value": 3.2e-3, "low": 3.1e-3, "high": None}
+    assert "realization failed" in captured.err
+
+
+def test_mc_defaults_from_config(fake_engine, capsys):
+    assert main(["mc", "--rpm", "100", "--wob", "100", "--set", "study.samples=3"]) == 0
+    call = fake_engine.calls["monte_carlo"]
+    assert call["samples"] == 3 and call["seed"] == Config.default().study.seed
+    assert call["threads"] is None
+    out = capsys.readouterr().out
+    assert "J = E[rate_of_penetration]" in out and "0.9 quantile of von_mises_max" in out
+
+
+def test_verify_prints_report(fake_engine, capsys):
+    assert main(["verify"]) == 0
+    assert fake_engine.calls["verify"]["rpm"] == 100.0
+    assert fake_engine.calls["verify"]["wob"] == 100.0
+    assert "VERIFY REPORT" in capsys.readouterr().out
+    fake_engine.behaviour["verify_ok"] = False
+    assert main(["verify", "--rpm", "80", "--wob", "90", "--model", "full"]) == 1
+    assert fake_engine.calls["verify"]["config"].model.kind == "full"
+
+
+def test_optimize_passes_arguments(fake_study, capsys, tmp_path):
+    argv = [
+        "optimize", "--preset", "paper", "--samples", "20", "--seed", "5",
+        "--out", str(tmp_path / "o"), "--refine", "2", "--deterministic-only",
+        "--threads", "2", "--scheduler", "tcp://127.0.0.1:8786",
+    ]  # fmt: skip
+    assert main(argv) == 0
+    kw = fake_study["run_study"]
+    assert Path(kw["out"]) == tmp_path / "o"
+    assert (kw["samples"], kw["seed"], kw["refine"]) == (20, 5, 2)
+    assert kw["deterministic_only"] is True and kw["progress"] is True
+    assert kw["threads"] == 2 and kw["scheduler"] == "tcp://127.0.0.1:8786"
+    cfg = kw["config"]
+    assert cfg.study.samples == 20 and cfg.study.seed == 5 and cfg.study.refine == 2
+    assert cfg.model == Config.paper().model
+    assert "SUMMARY OF RESULT" in capsys.readouterr().out
+
+
+def test_optimize_defaults(fake_study):
+    assert main(["optimize"]) == 0
+    kw = fake_study["run_study"]
+    assert str(kw["out"]) == "drillopt-out"
+    assert kw["samples"] == Config.default().study.samples
+    assert kw["deterministic_only"] is False and kw["scheduler"] is None
+
+
+@pytest.mark.parametrize(
+    ("error", "code"),
+    [
+        (ValueError("integration.time_step must be > 0"), 2),
+        (FakeDrillError("Newton did not converge at t = 1.2 s"), 2),
+        (KeyboardInterrupt(), 130),
+    ],
+)
+def test_engine_errors_exit_codes(fake_engine, capsys, error, code):
+    fake_engine.behaviour["raise"] = error
+    assert main(["simulate", "--rpm", "100", "--wob", "100"]) == code
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    if code == 2:
+        assert str(error) in err
+
+
+def test_unexpected_errors_propagate(fake_engine):
+    fake_engine.behaviour["raise"] = RuntimeError("bug")
+    with pytest.raises(RuntimeError):
+        main(["simulate", "--rpm", "100", "--wob", "100"])
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input (no extension needed: rejected before the engine runs)
+# --------------------------------------------------------------------------------------------
+
+
+def run_bad(argv, capsys):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    return err
+
+
+def test_unknown_key_in_config_file(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text("[integration]\ndurration = 3.0\n")
+    err = run_bad(["simulate", "--rpm", "100", "--wob", "100", "--config", str(path)], capsys)
+    assert "integration.durration" in err and "window_start" in err
+
+
+def test_wrong_type_in_set(capsys):
+    err = run_bad(
+        ["simulate", "--rpm", "100", "--wob", "100", "--set", "integration.duration=long"], capsys
+    )
+    assert "integration.duration" in err and "number" in err
+
+
+def test_unknown_key_in_set(capsys):
+    err = run_bad(["mc", "--rpm", "100", "--wob", "100", "--set", "model.modes=3"], capsys)
+    assert "model.modes" in err
+
+
+def test_malformed_set(capsys):
+    err = run_bad(["simulate", "--rpm", "100", "--wob", "100", "--set", "duration"], capsys)
+    assert "--set" in err
+
+
+def test_python_side_range_error(capsys):
+    err = run_bad(["optimize", "--set", "limits.risk=1.5"], capsys)
+    assert "limits.risk" in err and "< 1.0" in err
+
+
+@pytest.mark.parametrize(("flag", "value"), [("--rpm", "-5"), ("--wob", "0"), ("--rpm", "nan")])
+def test_bad_operating_point(capsys, flag, value):
+    argv = {"--rpm": "100", "--wob": "100"}
+    argv[flag] = value
+    err = run_bad(["simulate", "--rpm", argv["--rpm"], "--wob", argv["--wob"]], capsys)
+    assert flag in err
+
+
+def test_bad_samples(capsys):
+    err = run_bad(["mc", "--rpm", "100", "--wob", "100", "--samples", "0"], capsys)
+    assert "--samples" in err
+
+
+def test_missing_config_file(tmp_path, capsys):
+    missing = str(tmp_path / "nope.toml")
+    err = run_bad(["simulate", "--rpm", "100", "--wob", "100", "--config", missing], capsys)
+    assert "nope.toml" in err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--rpm", "100"],  # missing --wob
+        ["simulate", "--rpm", "100", "--wob", "100", "--preset", "fast"],
+        ["simulate", "--rpm", "100", "--wob", "100", "--model", "half"],
+        ["frobnicate"],
+    ],
+)
+def test_usage_errors(capsys, argv):
+    assert main(argv) == 2
+    assert "usage" in capsys.readouterr().err
+
+
+def test_help_exits_zero(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for cmd in ("simulate", "mc", "verify", "optimize"):
+        assert cmd in out
+
+
+def test_python_dash_m():
+    proc = subprocess.run(
+        [sys.executable, "-m", "drillopt", "simulate", "--help"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "--rpm" in proc.stdout and "--json" in proc.stdout
+
+
+# --------------------------------------------------------------------------------------------
+# Real engine, 3 s simulations
+# --------------------------------------------------------------------------------------------
+
+
+def test_simulate_json_real(core, short_toml, capsys):
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml), "--json"]
+    assert main(argv) == 0
+    out = strict_json(capsys.readouterr().out)
+    assert isinstance(out, dict)
+    assert DOCUMENTED_METRICS <= set(out), DOCUMENTED_METRICS - set(out)
+    for key, value in out.items():
+        assert value is None or isinstance(value, (int, float)), key
+    assert out["rate_of_penetration"] > 0
+    assert out["wall_time_s"] > 0
+    assert out["bit_speed_min"] <= out["bit_speed_max"]
+
+
+def test_simulate_table_real(core, short_toml, capsys):
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    for key in ("rate_of_penetration", "von_mises_max", "fatigue_damage"):
+        assert key in out
+    assert "m/s" in out and "MPa" in out and "rad/s" in out
+
+
+def test_simulate_plot_real(core, short_toml, tmp_path, capsys):
+    out_dir = tmp_path / "figs"
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]
+    assert main([*argv, "--plot", str(out_dir), "--json"]) == 0
+    strict_json(capsys.readouterr().out)  # --plot does not pollute the JSON on stdout
+    names = sorted(p.name for p in out_dir.glob("*.png"))
+    assert names == [
+        "fig03_bit_displacement.png",
+        "fig04_bit_speed.png",
+        "fig05_force_on_bit.png",
+        "fig06_von_mises.png",
+    ]
+    for p in out_dir.glob("*.png"):
+        data = p.read_bytes()
+        assert data.startswith(PNG_MAGIC) and len(data) > 5000, p.name
+
+
+def test_mc_json_real(core, short_toml, capsys):
+    argv = ["mc", "--rpm", "100", "--wob", "100", "--samples", "3", "--seed", "11"]
+    assert main([*argv, "--threads", "2", "--config", str(short_toml), "--json"]) == 0
+    out = strict_json(capsys.readouterr().out)
+    assert set(out) == {"samples", "seed", "metrics", "summary"}
+    assert out["samples"] == 3 and out["seed"] == 11
+    assert DOCUMENTED_METRICS <= set(out["metrics"])
+    for key, values in out["metrics"].items():
+        assert len(values) == 3, key
+    assert "J" in out["summary"] and "quantiles" in out["summary"]
+
+
+def test_mc_plot_real(core, short_toml, tmp_path, capsys):
+    out_dir = tmp_path / "mc"
+    argv = ["mc", "--rpm", "100", "--wob", "100", "--samples", "4", "--seed", "1"]
+    assert main([*argv, "--config", str(short_toml), "--plot", str(out_dir)]) == 0
+    names = {p.name for p in out_dir.glob("*.png")}
+    assert {"fig11_convergence.png", "fig12_bit_speed_realizations.png"} <= names
+    assert "mc_histograms.png" in names
+    assert all(p.stat().st_size > 5000 for p in out_dir.glob("*.png"))
+
+
+def test_engine_rejects_bad_value_real(core, short_toml, capsys):
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]
+    err = run_bad([*argv, "--dt=-1e-3"], capsys)
+    assert "time_step" in err
+
+
+def test_engine_rejects_window_real(core, short_toml, capsys):
+    argv = ["simulate", "--rpm", "100", "--wob", "100", "--config", str(short_toml)]
+    err = run_bad([*argv, "--set", "integration.window_end=5"], capsys)
+    assert "window_end" in err or "duration" in err
+
+
+def test_units_agree_with_engine(core):
+    from drillopt.engine import METRIC_UNITS as ENGINE_UNITS
+
+    for key, unit in METRIC_UNITS.items():
+        assert ENGINE_UNITS.get(key) == unit, key
