@@ -153,6 +153,14 @@ def fake_study(monkeypatch):
 
     mod.run_study, mod.format_summary = run_study, format_summary
     monkeypatch.setitem(sys.modules, "drillopt.study", mod)
+    report = types.ModuleType("drillopt.report")
+
+    def write_report(result, out):
+        calls["write_report"] = {"result": result, "out": out}
+        return Path(out) / "report.md"
+
+    report.write_report = write_report
+    monkeypatch.setitem(sys.modules, "drillopt.report", report)
     return calls
 
 
@@ -250,7 +258,9 @@ def test_optimize_passes_arguments(fake_study, capsys, tmp_path):
     cfg = kw["config"]
     assert cfg.study.samples == 20 and cfg.study.seed == 5 and cfg.study.refine == 2
     assert cfg.model == Config.paper().model
-    assert "SUMMARY OF RESULT" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "SUMMARY OF RESULT" in out and "report.md" in out
+    assert fake_study["write_report"] == {"result": "RESULT", "out": tmp_path / "o"}
 
 
 def test_optimize_defaults(fake_study):

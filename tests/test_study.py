@@ -469,9 +469,12 @@ def test_deterministic_only(tmp_path, fake_engine):
 
 
 def test_dask_parameters(tmp_path, fake_engine):
-    pytest.importorskip("dask.distributed")
-    with pytest.raises(NotImplementedError, match="Dask"):
-        study.run_study(small_config(), tmp_path / "s", scheduler="tcp://x:8786")
+    # the Dask execution itself is tested in tests/test_dask.py
+    with pytest.raises(ValueError, match="scheduler.*client.*not both"):
+        study.run_study(small_config(), tmp_path / "s", scheduler="tcp://x:8786", client=object())
+    with pytest.raises(ValueError, match="chunk_size"):
+        study.run_study(small_config(), tmp_path / "s", chunk_size=0, progress=False)
+    assert not (tmp_path / "s").exists()  # nothing written
 
 
 # ------------------------------------------------------------------ the real engine

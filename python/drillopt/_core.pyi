@@ -72,3 +72,11 @@ def modes(params_json: str, wob: float) -> dict[str, npt.NDArray[np.float64]]:
 
 def static_displacement(params_json: str, wob: float) -> npt.NDArray[np.float64]:
     """The prestressed state u_S (Eq. 22) as an array (nodes, 2) of (u in m, theta in rad)."""
+
+def rainflow_cycles(
+    series: npt.ArrayLike,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Rainflow cycles (ASTM E1049-85) of ``series``: ``(ranges, means, counts)``.
+
+    Counts are 1 (full cycle) or 0.5 (half cycle of the residue).
+    """

@@ -17,28 +17,9 @@ from pathlib import Path
 from typing import Any
 
 from drillopt.config import PRESETS, Config
+from drillopt.units import METRIC_UNITS
 
 __all__ = ["METRIC_UNITS", "build_config", "build_parser", "main"]
-
-#: Public units of the metrics (docs/architecture.md), in display order.
-METRIC_UNITS: dict[str, str] = {
-    "rate_of_penetration": "m/s",
-    "stick_slip_factor": "-",
-    "von_mises_max": "MPa",
-    "stress_amplitude": "MPa",
-    "stress_mean": "MPa",
-    "fatigue_cycles": "-",
-    "fatigue_damage": "-",
-    "bit_speed_min": "rad/s",
-    "bit_speed_max": "rad/s",
-    "weight_on_bit_mean": "N",
-    "bounce_fraction": "-",
-    "stick_fraction": "-",
-    "drilled_length": "m",
-    "displacement_norm_integral": "m^2 s",
-    "newton_iterations_max": "-",
-    "wall_time_s": "s",
-}
 
 _PROG = "drillopt"
 
@@ -447,6 +428,10 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         progress=True,
     )
     print(format_summary(result))
+    from drillopt.report import write_report
+
+    report = write_report(result, Path(args.out))
+    print(f"report: {report} (figures in {report.parent / 'figures'})")
     return 0
 
 

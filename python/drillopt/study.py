@@ -386,7 +386,7 @@ def _grid_steps(values: Sequence[float]) -> float:
 
 
 # --------------------------------------------------------------------------------------------
-# the per-point work (one call per design point; a Dask runner would call it per chunk)
+# the per-point work (one call per design point; the Dask runner calls it per chunk)
 
 
 def _as_config(config_json_or_config: Config | str | Mapping[str, Any]) -> Config:
@@ -784,6 +784,28 @@ def _log(enabled: bool, msg: str) -> None:
             print(msg, file=sys.stderr)
 
 
+def _default_chunk_size(chunk_size: int | None, samples: int) -> int:
+    if chunk_size is None:
+        return max(1, min(samples, DEFAULT_CHUNK_SIZE))
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)):
+        raise ValueError(f"chunk_size: must be an integer >= 1 or None, got {chunk_size!r}")
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size: must be an integer >= 1 or None, got {chunk_size!r}")
+    return int(chunk_size)
+
+
+@dataclass
+class _Slot:
+    """One design point of a refinement level, in study order: loaded or to be computed."""
+
+    key: tuple[float, float]
+    index: int
+    level: int
+    seed: int
+    path: Path
+    rec: PointRecord | None = None
+
+
 def run_study(
     config: Config | None = None,
     out: str | os.PathLike[str] = "drillopt-out",
@@ -795,6 +817,7 @@ def run_study(
     threads: int | None = None,
     scheduler: str | None = None,
     client: Any = None,
+    chunk_size: int | None = None,
     progress: bool = True,
 ) -> StudyResult:
     """Run (or resume) the paper's study and write it to ``out``.
@@ -807,15 +830,25 @@ def run_study(
     ``samples``, ``seed`` and ``refine`` default to ``config.study``. Finished points are
     stored in ``out/points`` and reused when the same command is run again; a different
     configuration, seed or sample count in the same ``out`` raises ValueError.
+
+    Distributed execution (``docs/dask.md``): with ``scheduler`` (a dask.distributed scheduler
+    address such as ``"tcp://host:8786"``) or ``client`` (a ``distributed.Client``), the work
+    is farmed out as tasks of one deterministic run and chunks of ``chunk_size`` realizations
+    (default ``min(samples, 25)``) per point; the store is the same as a local run's and the
+    results are identical to the last bit (except the ``wall_time_s`` timings). ``threads`` is
+    then the number of engine threads of one task (default: the worker's cores divided by its
+    number of Dask threads). A local run computes each point's realizations in one call over
+    ``threads`` threads (default: all cores) and ignores ``chunk_size``.
     """
+    if scheduler is not None and client is not None:
+        raise ValueError("give either scheduler (an address) or client, not both")
+    distributed = None
     if scheduler is not None or client is not None:
-        try:
-            import dask.distributed  # noqa: F401
-        except ImportError:
-            raise ImportError(
-                "distributed execution needs dask.distributed: pip install drillopt[dask]"
-            ) from None
-        raise NotImplementedError("Dask execution is not implemented yet")
+        distributed = _import_distributed()
+        if threads is not None and (
+            isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1
+        ):
+            raise ValueError(f"threads: must be an integer >= 1 or None, got {threads!r}")
 
     config = Config.default() if config is None else config
     updates: dict[str, Any] = {}
@@ -829,6 +862,7 @@ def run_study(
         config = config.replace(**updates)
     st = config.study
     samples, seed, refine = int(st.samples), int(st.seed), int(st.refine)
+    chunk = _default_chunk_size(chunk_size, samples)
     out = Path(out)
     version = _version()
     fingerprint = _study_fingerprint(config)
@@ -859,70 +893,60 @@ def run_study(
     def point_seed(index: int) -> int:
         return seed if st.common_random_numbers else (seed + index) % 2**64
 
-    def compute(rpm: float, wob: float, level: int) -> None:
-        key = _key(rpm, wob)
-        if key in done:
-            return
-        index = len(result.points)
-        pseed = point_seed(index)
-        path = pdir / point_filename(key[0], key[1])
-        rec = None
-        if path.exists():
-            rec, attrs = _load_point(path)
-            bad = []
-            if attrs.get("fingerprint") != fingerprint:
-                bad.append("configuration fingerprint")
-            if int(attrs.get("samples", -1)) != samples:
-                bad.append("samples")
-            if rec.seed != pseed:
-                bad.append(f"seed ({rec.seed} stored, {pseed} expected)")
-            if _key(rec.rpm, rec.wob) != key:
-                bad.append("design point")
-            if bad:
-                raise ValueError(
-                    f"{path} does not belong to this study ({', '.join(bad)} differ); "
-                    "results are never mixed"
-                )
-            if robust and not rec.has_robust:
-                rec = None  # stored by a deterministic-only run: compute the robust part
-            else:
-                rec.index, rec.level = index, level
-                if deterministic_only:
-                    rec.metrics, rec.ok, rec.failures = None, None, []
-        if rec is None:
-            bar = _Progress(show and robust, samples, f"rpm={key[0]:g} wob={key[1]:g}")
-            try:
-                raw = _run_point(
-                    cfg_json, key[0], key[1], samples, pseed, 0, samples, threads,
-                    deterministic=True, robust=robust, progress=bar if bar.bar else None,
-                )  # fmt: skip
-            finally:
-                bar.close()
-            rec = PointRecord(
-                rpm=key[0],
-                wob=key[1],
-                index=index,
-                level=level,
-                seed=pseed,
-                deterministic=raw["deterministic"],
-                deterministic_error=raw["deterministic_error"],
-                metrics=raw["metrics"],
-                ok=raw["ok"],
-                first=raw["first"],
-                failures=list(raw["failures"]),
+    def load(slot: _Slot) -> PointRecord | None:
+        """The stored record of the slot's point, or None if it must be computed."""
+        if not slot.path.exists():
+            return None
+        rec, attrs = _load_point(slot.path)
+        bad = []
+        if attrs.get("fingerprint") != fingerprint:
+            bad.append("configuration fingerprint")
+        if int(attrs.get("samples", -1)) != samples:
+            bad.append("samples")
+        if rec.seed != slot.seed:
+            bad.append(f"seed ({rec.seed} stored, {slot.seed} expected)")
+        if _key(rec.rpm, rec.wob) != slot.key:
+            bad.append("design point")
+        if bad:
+            raise ValueError(
+                f"{slot.path} does not belong to this study ({', '.join(bad)} differ); "
+                "results are never mixed"
             )
-            _atomic_write_nc(_point_dataset(rec, meta), path)
-            rec, _ = _load_point(path)  # identical whether computed now or resumed
-            rec.index, rec.level = index, level
-            if deterministic_only:
-                rec.metrics, rec.ok, rec.failures = None, None, []
-            status = "computed"
-        else:
-            status = "loaded"
+        if robust and not rec.has_robust:
+            return None  # stored by a deterministic-only run: compute the robust part
+        rec.index, rec.level = slot.index, slot.level
+        if deterministic_only:
+            rec.metrics, rec.ok, rec.failures = None, None, []
+        return rec
+
+    def store(slot: _Slot, raw: Mapping[str, Any]) -> None:
+        """Write the computed point's file and fill the slot from it."""
+        rec = PointRecord(
+            rpm=slot.key[0],
+            wob=slot.key[1],
+            index=slot.index,
+            level=slot.level,
+            seed=slot.seed,
+            deterministic=raw["deterministic"],
+            deterministic_error=raw["deterministic_error"],
+            metrics=raw["metrics"],
+            ok=raw["ok"],
+            first=raw["first"],
+            failures=list(raw["failures"]),
+        )
+        _atomic_write_nc(_point_dataset(rec, meta), slot.path)
+        rec, _ = _load_point(slot.path)  # identical whether computed now or resumed
+        rec.index, rec.level = slot.index, slot.level
+        if deterministic_only:
+            rec.metrics, rec.ok, rec.failures = None, None, []
+        slot.rec = rec
+        report(slot, "computed")
+
+    def report(slot: _Slot, status: str) -> None:
+        rec = slot.rec
         rec.evaluate(config.limits)
-        done[key] = rec
-        result.points.append(rec)
-        msg = f"[{index + 1}] rpm={key[0]:g} wob={key[1]:g} kN {status}"
+        key = slot.key
+        msg = f"[{slot.index + 1}] rpm={key[0]:g} wob={key[1]:g} kN {status}"
         msg += f": J_det={rec.J_deterministic:.4g} det={_status_text(rec.feasible_deterministic)}"
         if robust:
             msg += f" J={rec.J_robust:.4g} robust={_status_text(rec.feasible_robust)}"
@@ -930,25 +954,264 @@ def run_study(
                 msg += f" ({rec.n_failed} failed realizations)"
         _log(show, msg)
 
-    for r in st.rpm:
-        for w in st.wob:
-            compute(r, w, 0)
-    _finish(result)
+    def compute_local(slot: _Slot) -> None:
+        bar = _Progress(show and robust, samples, f"rpm={slot.key[0]:g} wob={slot.key[1]:g}")
+        try:
+            raw = _run_point(
+                cfg_json, slot.key[0], slot.key[1], samples, slot.seed, 0, samples, threads,
+                deterministic=True, robust=robust, progress=bar if bar.bar else None,
+            )  # fmt: skip
+        finally:
+            bar.close()
+        store(slot, raw)
 
-    box = ((min(st.rpm), max(st.rpm)), (min(st.wob), max(st.wob)))
-    step = (_grid_steps(st.rpm), _grid_steps(st.wob))
-    for level in range(1, refine + 1):
-        centre = result.optimum_deterministic if deterministic_only else result.optimum_robust
-        if centre is None:
-            result.notes.append(
-                f"refinement level {level} skipped: no feasible point to refine around"
-            )
-            _finish(result)  # record the note
-            break
-        for r, w in _refinement_points(centre, level, step, box):
-            compute(r, w, level)
+    def run_level(points: Sequence[tuple[float, float]], level: int) -> None:
+        """Compute (or load) the points of one level, in study order."""
+        slots: list[_Slot] = []
+        for r, w in points:
+            key = _key(r, w)
+            if key in done or any(s.key == key for s in slots):
+                continue
+            index = len(result.points) + len(slots)
+            slots.append(_Slot(key, index, level, point_seed(index), pdir / point_filename(*key)))
+        if dask_client is None:
+            for slot in slots:
+                slot.rec = load(slot)
+                if slot.rec is None:
+                    compute_local(slot)
+                else:
+                    report(slot, "loaded")
+        else:
+            todo = []
+            for slot in slots:
+                slot.rec = load(slot)
+                if slot.rec is None:
+                    todo.append(slot)
+                else:
+                    report(slot, "loaded")
+            if todo:
+                _run_dask(
+                    distributed, dask_client, todo, store,
+                    cfg_json=cfg_json, samples=samples, chunk=chunk, threads=threads,
+                    robust=robust, fingerprint=fingerprint, show=show,
+                )  # fmt: skip
+        for slot in slots:
+            done[slot.key] = slot.rec
+            result.points.append(slot.rec)
+
+    dask_client, own_client = None, False
+    if distributed is not None:
+        if client is not None:
+            dask_client = client
+        else:
+            dask_client = distributed.Client(scheduler, set_as_default=False)
+            own_client = True
+    try:
+        if dask_client is not None:
+            _check_workers(dask_client, version)
+        run_level([(r, w) for r in st.rpm for w in st.wob], 0)
         _finish(result)
+
+        box = ((min(st.rpm), max(st.rpm)), (min(st.wob), max(st.wob)))
+        step = (_grid_steps(st.rpm), _grid_steps(st.wob))
+        for level in range(1, refine + 1):
+            centre = result.optimum_deterministic if deterministic_only else result.optimum_robust
+            if centre is None:
+                result.notes.append(
+                    f"refinement level {level} skipped: no feasible point to refine around"
+                )
+                _finish(result)  # record the note
+                break
+            run_level(_refinement_points(centre, level, step, box), level)
+            _finish(result)
+    finally:
+        if own_client:
+            dask_client.close()
     return result
+
+
+# --------------------------------------------------------------------------------------------
+# Dask execution (docs/dask.md)
+
+#: Default number of realizations of one Dask task.
+DEFAULT_CHUNK_SIZE = 25
+#: Retries of a Dask task that raised (a task whose worker died is rescheduled by Dask anyway).
+DASK_RETRIES = 2
+
+_DASK_MISSING = (
+    "running a study on a Dask cluster needs dask.distributed: pip install 'drillopt[dask]'"
+)
+
+
+def _import_distributed():
+    """dask.distributed, imported only when a scheduler or client is given."""
+    try:
+        import dask.distributed  # noqa: F401
+        import distributed
+    except ImportError as exc:
+        raise ImportError(f"{_DASK_MISSING} ({exc})") from None
+    return distributed
+
+
+def _worker_threads() -> int:
+    """Engine threads of one task on this Dask worker: its cores / its Dask threads."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    try:
+        from distributed import get_worker
+
+        nthreads = int(get_worker().state.nthreads)
+    except Exception:  # not on a worker (e.g. called directly)
+        nthreads = 1
+    return max(1, cores // max(1, nthreads))
+
+
+def _dask_task(
+    cfg_json: str,
+    rpm: float,
+    wob: float,
+    samples: int,
+    seed: int,
+    first: int,
+    count: int,
+    threads: int | None,
+    deterministic: bool,
+    robust: bool,
+) -> dict[str, Any]:
+    """One Dask task: ``_run_point`` on a worker (a pure function of its arguments)."""
+    if threads is None:
+        threads = _worker_threads()
+    return _run_point(
+        cfg_json, rpm, wob, samples, seed, first, count, threads,
+        deterministic=deterministic, robust=robust,
+    )  # fmt: skip
+
+
+def _worker_version() -> str:
+    return _version()
+
+
+def _check_workers(client: Any, version: str) -> None:
+    """Warn if a connected worker runs another drillopt version; fail if one has none."""
+    try:
+        found = client.run(_worker_version, on_error="return")
+    except Exception as exc:  # pragma: no cover - scheduler trouble: let the tasks report it
+        warnings.warn(f"could not query the Dask workers: {exc}", stacklevel=3)
+        return
+    broken = {w: v for w, v in found.items() if isinstance(v, BaseException)}
+    if broken:
+        w, exc = next(iter(broken.items()))
+        raise RuntimeError(
+            f"Dask worker {w} cannot run drillopt ({type(exc).__name__}: {exc}); install the "
+            "same drillopt (with its compiled engine) in every worker's environment"
+        )
+    other = {w: v for w, v in found.items() if v != version}
+    if other:
+        warnings.warn(
+            f"Dask workers run another drillopt version than this one ({version}): "
+            + ", ".join(f"{w}: {v}" for w, v in sorted(other.items()))
+            + "; results may differ from a local run",
+            stacklevel=3,
+        )
+
+
+def _task_key(kind: str, fingerprint: str, slot: _Slot, first: int = 0, count: int = 0) -> str:
+    # deterministic and unique per (study, point, chunk): a resubmitted or retried task keeps
+    # its key, and two studies never share one unless they compute the same thing
+    r, w = (_fmt_coord(x) for x in slot.key)
+    key = f"drillopt-{kind}-{fingerprint[:16]}-{slot.seed}-rpm{r}-wob{w}"
+    return key if kind == "det" else f"{key}-{first}-{count}"
+
+
+def _merge_chunks(det: Mapping[str, Any], chunks: list[Mapping[str, Any]]) -> dict[str, Any]:
+    """Assemble a point from its deterministic task and its chunks (in realization order)."""
+    out = {
+        "deterministic": det["deterministic"],
+        "deterministic_error": det["deterministic_error"],
+        "metrics": None,
+        "ok": None,
+        "failures": [],
+        "first": 0,
+        "count": 0,
+    }
+    if not chunks:
+        return out
+    chunks = sorted(chunks, key=lambda c: c["first"])
+    nxt = chunks[0]["first"]
+    for c in chunks:
+        if c["first"] != nxt or c["ok"].size != c["count"]:
+            raise RuntimeError(f"inconsistent chunk {c['first']}..{c['first'] + c['count']}")
+        nxt += c["count"]
+    keys = list(chunks[0]["metrics"])
+    out["metrics"] = {k: np.concatenate([c["metrics"][k] for c in chunks]) for k in keys}
+    out["ok"] = np.concatenate([c["ok"] for c in chunks])
+    out["failures"] = [f for c in chunks for f in c["failures"]]
+    out["first"] = int(chunks[0]["first"])
+    out["count"] = int(out["ok"].size)
+    return out
+
+
+def _run_dask(
+    distributed: Any,
+    client: Any,
+    slots: list[_Slot],
+    store: Any,
+    *,
+    cfg_json: str,
+    samples: int,
+    chunk: int,
+    threads: int | None,
+    robust: bool,
+    fingerprint: str,
+    show: bool,
+) -> None:
+    """Compute ``slots`` on the cluster: per point one deterministic task and chunks of
+    ``chunk`` realizations; ``store(slot, raw)`` is called as soon as a point is complete.
+    Earlier points have a higher priority, so that points finish (and are written) in order."""
+    futures: dict[Any, tuple[int, int | None]] = {}
+    parts: list[dict[str, Any]] = []
+    for n, slot in enumerate(slots):
+        r, w = slot.key
+        prio = len(slots) - n
+        f = client.submit(
+            _dask_task, cfg_json, r, w, samples, slot.seed, 0, 0, threads, True, False,
+            key=_task_key("det", fingerprint, slot), retries=DASK_RETRIES, priority=prio,
+        )  # fmt: skip
+        futures[f] = (n, None)
+        firsts = list(range(0, samples, chunk)) if robust else []
+        for first in firsts:
+            count = min(chunk, samples - first)
+            f = client.submit(
+                _dask_task, cfg_json, r, w, samples, slot.seed, first, count, threads,
+                False, True, key=_task_key("mc", fingerprint, slot, first, count),
+                retries=DASK_RETRIES, priority=prio,
+            )  # fmt: skip
+            futures[f] = (n, first)
+        parts.append({"missing": 1 + len(firsts), "det": None, "chunks": []})
+    bar = _Progress(show, len(futures), f"{len(slots)} points on Dask")
+    finished = 0
+    try:
+        for fut in distributed.as_completed(list(futures)):
+            n, first = futures.pop(fut)
+            raw = fut.result()  # raises the task's error (after its retries)
+            fut.release()
+            part = parts[n]
+            if first is None:
+                part["det"] = raw
+            else:
+                part["chunks"].append(raw)
+            part["missing"] -= 1
+            finished += 1
+            bar(finished)
+            if part["missing"] == 0:
+                store(slots[n], _merge_chunks(part["det"], part["chunks"]))
+                parts[n] = {}  # free the chunks
+    finally:
+        bar.close()
+        if futures:  # interrupted or failed: do not leave the cluster computing for nothing
+            client.cancel(list(futures))
 
 
 def _finish(result: StudyResult) -> None:

@@ -64,24 +64,10 @@ impl Metrics {
         ]
     }
 
-    pub const NAMES: [&'static str; 16] = [
-        "rate_of_penetration",
-        "stick_slip_factor",
-        "von_mises_max",
-        "stress_amplitude",
-        "stress_mean",
-        "fatigue_cycles",
-        "fatigue_damage",
-        "bit_speed_min",
-        "bit_speed_max",
-        "weight_on_bit_mean",
-        "bounce_fraction",
-        "stick_fraction",
-        "drilled_length",
-        "displacement_norm_integral",
-        "newton_iterations_max",
-        "wall_time_s",
-    ];
+    /// the public keys, in the order of [`Metrics::pairs`].
+    pub fn names() -> [&'static str; 16] {
+        Metrics::default().pairs().map(|(k, _)| k)
+    }
 }
 
 /// von Mises stress at radius `r_0` (Appendix B with Eq. 12-13, SPEC 5):

@@ -176,7 +176,7 @@ fn monte_carlo<'py>(
     let metrics = PyDict::new(py);
     let failed = PyList::empty(py);
     let mut ok = Vec::with_capacity(count);
-    for (k, name) in Metrics::NAMES.iter().enumerate() {
+    for (k, name) in Metrics::names().iter().enumerate() {
         let col: Vec<f64> = out
             .results
             .iter()
@@ -269,6 +269,23 @@ fn static_displacement<'py>(
     PyArray2::from_vec2(py, &rows).map_err(|e| internal(e.to_string()))
 }
 
+/// Rainflow cycles (ASTM E1049-85) of a series: arrays `(ranges, means, counts)`.
+#[pyfunction]
+fn rainflow_cycles<'py>(py: Python<'py>, series: Vec<f64>) -> PyResult<Bound<'py, PyTuple>> {
+    let cycles = drill_core::metrics::rainflow(&series);
+    let ranges: Vec<f64> = cycles.iter().map(|c| c.range).collect();
+    let means: Vec<f64> = cycles.iter().map(|c| c.mean).collect();
+    let counts: Vec<f64> = cycles.iter().map(|c| c.count).collect();
+    PyTuple::new(
+        py,
+        [
+            ranges.into_pyarray(py).into_any(),
+            means.into_pyarray(py).into_any(),
+            counts.into_pyarray(py).into_any(),
+        ],
+    )
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -317,5 +334,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(se_plus, m)?)?;
     m.add_function(wrap_pyfunction!(modes, m)?)?;
     m.add_function(wrap_pyfunction!(static_displacement, m)?)?;
+    m.add_function(wrap_pyfunction!(rainflow_cycles, m)?)?;
     Ok(())
 }
