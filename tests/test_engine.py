@@ -17,7 +17,6 @@ import numpy as np
 import pytest
 
 import drillopt
-from drillopt import _core
 from drillopt.config import Config
 from drillopt.engine import HISTORY_UNITS, METRIC_UNITS, VERIFY_KEYS
 
@@ -26,7 +25,11 @@ OMEGA = 2.0 * math.pi * RPM / 60.0  # rad/s
 FC = WOB_KN * 1e3  # N
 
 #: A 4 s run with its metric window on (2, 4) s, for the Monte Carlo tests.
-SHORT = {"integration.duration": 4.0, "integration.window_start": 2.0, "integration.window_end": 4.0}
+SHORT = {
+    "integration.duration": 4.0,
+    "integration.window_start": 2.0,
+    "integration.window_end": 4.0,
+}
 ZERO_DISPERSION = {
     "uncertainty.mass": 0.0,
     "uncertainty.damping": 0.0,
@@ -109,7 +112,9 @@ def test_spec_modes(core):
     # rigid modes first in the free-free arrays
     assert abs(freqs["free_free_torsional"][0]) < 1e-3
     assert abs(freqs["free_free_axial"][0]) < 1e-3
-    np.testing.assert_allclose(freqs["free_free_torsional"][1:8], SPEC_FREE_FREE_TORSIONAL, rtol=0.01)
+    np.testing.assert_allclose(
+        freqs["free_free_torsional"][1:8], SPEC_FREE_FREE_TORSIONAL, rtol=0.01
+    )
     np.testing.assert_allclose(freqs["free_free_axial"][1:5], SPEC_FREE_FREE_AXIAL[1:], rtol=0.01)
     np.testing.assert_allclose(
         freqs["clamped_top_torsional"][:7], SPEC_CLAMPED_TOP_TORSIONAL, rtol=0.01
@@ -132,9 +137,9 @@ def _analytic_static(cfg: Config, fc: float, x: np.ndarray) -> np.ndarray:
         return (n0 * y - rg * a_dp * y**2 / 2) / (e * a_dp)
 
     def collar(y):
-        return pipe(l_dp) + ((rg * a_dc * length - fc) * (y - l_dp) - rg * a_dc * (y**2 - l_dp**2) / 2) / (
-            e * a_dc
-        )
+        return pipe(l_dp) + (
+            (rg * a_dc * length - fc) * (y - l_dp) - rg * a_dc * (y**2 - l_dp**2) / 2
+        ) / (e * a_dc)
 
     return np.where(x <= l_dp, pipe(x), collar(x))
 
@@ -176,8 +181,11 @@ def _goodman_damage(m: dict[str, float], cfg: Config, cycles: float) -> float:
     """Appendix C and Eq. 42 with the stresses in MPa."""
     f = cfg.fatigue
     s_eq = m["stress_amplitude"] / (1.0 - m["stress_mean"] / (f.ultimate_strength * 1e-6))
-    return cycles / f.wohler_coefficient * s_eq**f.wohler_exponent * (
-        f.reference_penetration / m["drilled_length"]
+    return (
+        cycles
+        / f.wohler_coefficient
+        * s_eq**f.wohler_exponent
+        * (f.reference_penetration / m["drilled_length"])
     )
 
 
@@ -335,7 +343,11 @@ def test_full_order_free_free_equals_clamped_top(full_point):
 @pytest.mark.parametrize("basis", ["clamped-top", "free-free"])
 def test_reduced_with_all_modes_equals_full(basis):
     """Keeping every mode spans the whole space: the reduced model is the full-order one."""
-    short = {"integration.duration": 10.0, "integration.window_start": 5.0}
+    short = {
+        "integration.duration": 10.0,
+        "integration.window_start": 5.0,
+        "integration.window_end": 10.0,
+    }
     full = drillopt.simulate(RPM, WOB_KN, full_config().replace(**short, **{"model.basis": basis}))
     n = Config.default().string.elements
     every = {
@@ -473,7 +485,9 @@ def test_bad_operating_point(rpm, wob, names):
     _raises_fast(lambda: drillopt.monte_carlo(rpm, wob, 1000, 0, cfg), *names)
 
 
-@pytest.mark.parametrize(("kwargs", "name"), [({"samples": 0}, "samples"), ({"threads": 0}, "threads")])
+@pytest.mark.parametrize(
+    ("kwargs", "name"), [({"samples": 0}, "samples"), ({"threads": 0}, "threads")]
+)
 def test_bad_monte_carlo_arguments(kwargs, name):
     args = {"samples": 1000, "seed": 0, "config": Config.default(), **kwargs}
     _raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, **args), name)
@@ -571,8 +585,13 @@ def test_zero_dispersion_reproduces_simulate():
 
 def test_progress_callback():
     calls: list[int] = []
-    cfg = Config.default().replace(**{"integration.duration": 20.0, "integration.window_start": 10.0,
-                                      "integration.window_end": 20.0})
+    cfg = Config.default().replace(
+        **{
+            "integration.duration": 20.0,
+            "integration.window_start": 10.0,
+            "integration.window_end": 20.0,
+        }
+    )
     drillopt.monte_carlo(RPM, WOB_KN, 24, 1, cfg, threads=2, progress=calls.append)
     assert calls, "progress never called"
     assert all(isinstance(c, int) for c in calls)
@@ -615,7 +634,7 @@ ASTM = [-2.0, 1.0, -3.0, 5.0, -1.0, 3.0, -4.0, 4.0, -2.0]
 def _pairs_core(core, series):
     ranges, means, counts = core.rainflow_cycles(np.asarray(series, dtype=float))
     assert ranges.shape == means.shape == counts.shape
-    return np.array(sorted(zip(ranges.tolist(), counts.tolist()))).reshape(-1, 2)
+    return np.array(sorted(zip(ranges.tolist(), counts.tolist(), strict=True))).reshape(-1, 2)
 
 
 def _pairs_reference(series):
@@ -628,7 +647,7 @@ def _pairs_reference(series):
 def test_rainflow_astm_example(core):
     ranges, means, counts = core.rainflow_cycles(ASTM)
     by_range: dict[float, float] = {}
-    for r, c in zip(ranges, counts):
+    for r, c in zip(ranges, counts, strict=True):
         by_range[float(r)] = by_range.get(float(r), 0.0) + float(c)
     assert by_range == pytest.approx({3.0: 0.5, 4.0: 1.5, 6.0: 0.5, 8.0: 1.0, 9.0: 0.5})
     assert set(counts.tolist()) <= {0.5, 1.0}
@@ -642,8 +661,10 @@ def test_rainflow_astm_example(core):
 def test_rainflow_random_series(core):
     rng = np.random.default_rng(0)
     for i in range(20):
-        series = rng.normal(size=int(rng.integers(5, 400))).cumsum() if i % 2 else rng.normal(
-            size=int(rng.integers(5, 400))
+        series = (
+            rng.normal(size=int(rng.integers(5, 400))).cumsum()
+            if i % 2
+            else rng.normal(size=int(rng.integers(5, 400)))
         )
         a, b = _pairs_core(core, series), _pairs_reference(series)
         assert a.shape == b.shape, i

@@ -126,19 +126,21 @@ mod tests {
 
     #[test]
     fn shape_off_by_one_half_is_detected() {
-        // with (p+1)/(2δ²) - (j+1)/2 (the 1-based formula run with 0-based j) every diagonal
-        // entry has mean 1 - σ² instead of 1; for a large δ that is visible on the trace.
+        // E[G_jj] = 2σ² shape_j + σ² j (0-based j): 1 with the right shapes. a slip of half a
+        // unit in the shape (the 1-based formula run with a 0-based j gives +1/2, the 0-based
+        // one with a 1-based j gives -1/2) moves every diagonal mean by ±σ², the trace by
+        // ±p δ²/(p+1); for a large δ that is visible.
         let (p, delta, n) = (3, 0.6, 20000);
         let g = se_plus(p, delta, n, 3).unwrap();
         let tr_mean: f64 = (0..n)
             .map(|s| (0..p).map(|j| g[s * p * p + j * p + j]).sum::<f64>())
             .sum::<f64>()
             / n as f64;
-        // E[tr G] = p exactly with the right shapes; the wrong shape gives p - p δ²/(p+1).
-        let wrong = p as f64 - p as f64 * delta * delta / (p as f64 + 1.0);
+        let slip = p as f64 * delta * delta / (p as f64 + 1.0);
         // the standard error of the mean trace is about 0.005 here: 6 sigma.
         assert!((tr_mean - p as f64).abs() < 0.03, "E[tr G] = {tr_mean}");
-        assert!((tr_mean - wrong).abs() > 0.2);
+        assert!((tr_mean - (p as f64 + slip)).abs() > 0.2);
+        assert!((tr_mean - (p as f64 - slip)).abs() > 0.2);
     }
 
     #[test]
