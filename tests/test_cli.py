@@ -263,6 +263,15 @@ def test_optimize_passes_arguments(fake_study, capsys, tmp_path):
     assert fake_study["write_report"] == {"result": "RESULT", "out": tmp_path / "o"}
 
 
+def test_optimize_chunk_size(fake_study, capsys):
+    assert main(["optimize", "--scheduler", "tcp://h:8786", "--chunk-size", "10"]) == 0
+    assert fake_study["run_study"]["chunk_size"] == 10
+    assert main(["optimize"]) == 0
+    assert fake_study["run_study"]["chunk_size"] is None
+    assert main(["optimize", "--chunk-size", "0"]) == 2
+    assert "--chunk-size" in capsys.readouterr().err
+
+
 def test_optimize_defaults(fake_study):
     assert main(["optimize"]) == 0
     kw = fake_study["run_study"]

@@ -110,6 +110,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--threads", type=int, metavar="T", help="worker threads per process")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler address")
+    p.add_argument(
+        "--chunk-size",
+        type=int,
+        metavar="N",
+        help="realizations per Dask task (default: min(samples, 25)); see docs/dask.md",
+    )
     p.set_defaults(func=_cmd_optimize)
     return parser
 
@@ -405,6 +411,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     _non_negative_int("--seed", args.seed)
     _non_negative_int("--refine", args.refine)
     _positive("--threads", args.threads)
+    _positive("--chunk-size", args.chunk_size)
     cfg = build_config(args)
     study_updates = {
         "study.samples": args.samples,
@@ -425,6 +432,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         deterministic_only=args.deterministic_only,
         threads=args.threads,
         scheduler=args.scheduler,
+        chunk_size=args.chunk_size,
         progress=True,
     )
     print(format_summary(result))
@@ -440,6 +448,8 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------------------------
 
 _OWN_MODULES = {"drillopt._core", "drillopt.engine", "drillopt.study", "drillopt.plots"}
+#: modules of the optional extras (``pip install drillopt[dask]``).
+_OPTIONAL_MODULES = {"dask", "distributed"}
 
 
 def _is_drill_error(exc: BaseException) -> bool:
@@ -471,6 +481,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "build the engine with `maturin develop --release` or `pip install .`"
             )
             return 1
+        if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OPTIONAL_MODULES:
+            # an optional extra (e.g. dask for --scheduler): the message says what to install.
+            _note(f"{_PROG} {args.command}: error: {exc}")
+            return 2
         if isinstance(exc, OSError):
             _note(f"{_PROG} {args.command}: error: {exc}")
             return 1

@@ -1049,7 +1049,7 @@ def _import_distributed():
         import dask.distributed  # noqa: F401
         import distributed
     except ImportError as exc:
-        raise ImportError(f"{_DASK_MISSING} ({exc})") from None
+        raise ImportError(f"{_DASK_MISSING} ({exc})", name="distributed") from None
     return distributed
 
 
@@ -1193,10 +1193,14 @@ def _run_dask(
     bar = _Progress(show, len(futures), f"{len(slots)} points on Dask")
     finished = 0
     try:
-        for fut in distributed.as_completed(list(futures)):
+        for fut in distributed.as_completed(list(futures), loop=client.loop):
             n, first = futures.pop(fut)
-            raw = fut.result()  # raises the task's error (after its retries)
-            fut.release()
+            try:
+                raw = fut.result()  # raises the task's error (after its retries)
+            finally:
+                # forget the key even on error: a rerun must compute it again, not get the
+                # erred task back (the traceback keeps this future alive)
+                fut.release()
             part = parts[n]
             if first is None:
                 part["det"] = raw
