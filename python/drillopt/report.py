@@ -39,7 +39,13 @@ Known causes of differences with the paper, independent of this run:
   full-order model on the rate of penetration and the stick-slip factor but not on the stress
   amplitude, and the fatigue damage goes with the cube of the amplitude (SPEC section 7): a
   run with another basis or number of modes (see the configuration above) moves the damage
-  constraint, and with it the feasible set.
+  constraint, and with it the feasible set. The project's default (clamped-top basis,
+  6 + 12 elastic modes) is within 1 % of the full-order model at 100 RPM / 100 kN; at the
+  highest weights on bit, where the torsional response becomes irregular, the stress
+  amplitude (an extreme value over the window) differs by several percent and up to 60 % at
+  80 RPM / 110 kN, and even the full-order model moves by 3-7 % when the time step is halved
+  there (docs/verification.md). The damage at those points is less certain than its
+  confidence interval says.
 - **Fatigue cycle count.** The paper does not say what the number of cycles *n* of the Miner
   sum is. The SPEC counts hysteresis up-crossings of the mean stress (band +-0.1 sigma_a) by
   default; revolutions or rainflow counting give other damages. Damage is proportional to *n*.
