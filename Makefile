@@ -4,7 +4,7 @@ PYTHON ?= python3
 
 # Build the extension (release) and install the package with the test tools.
 install:
-	$(PYTHON) -m pip install ".[test]"
+	$(PYTHON) -m pip install ".[test,dask]"
 
 # Build the extension in release mode into the source tree (python/drillopt/_core*.so).
 develop:

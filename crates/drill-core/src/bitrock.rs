@@ -104,15 +104,18 @@ impl BitRock {
         } else {
             (MIN_BIT_SPEED, [0.0, 0.0])
         };
-        let a1 = n1 / d1;
-        let a2 = n2 / d2;
+        let (inv_d1, inv_d2) = (1.0 / d1, 1.0 / d2);
+        let a1 = n1 * inv_d1;
+        let a2 = n2 * inv_d2;
         let s = (a1 * a2).sqrt();
         let mut ds = [0.0; 2];
         if s > 0.0 {
+            let half_inv_s = 0.5 / s;
             for k in 0..2 {
-                let da1 = (dn1[k] * d1 - n1 * dd1[k]) / (d1 * d1);
-                let da2 = (dn2[k] * d2 - n2 * dd2[k]) / (d2 * d2);
-                ds[k] = (da1 * a2 + a1 * da2) / (2.0 * s);
+                // d(n/d) = (dn - (n/d) dd) / d
+                let da1 = (dn1[k] - a1 * dd1[k]) * inv_d1;
+                let da2 = (dn2[k] - a2 * dd2[k]) * inv_d2;
+                ds[k] = (da1 * a2 + a1 * da2) * half_inv_s;
             }
         }
         let force = g[0][0] * m.force - g[0][1] * s * w;

@@ -428,10 +428,10 @@ impl BitSolver {
         ]
     }
 
-    fn norm(&self, r: [f64; 2], y_lin: [f64; 2]) -> f64 {
-        (r[0] / (SCALE[0] + y_lin[0].abs()))
-            .abs()
-            .max((r[1] / (SCALE[1] + y_lin[1].abs())).abs())
+    /// scaled max-norm of a residual; `inv` are the inverse scales `1 / (s_k + |y_lin,k|)`.
+    #[inline]
+    fn norm(r: [f64; 2], inv: [f64; 2]) -> f64 {
+        (r[0] * inv[0]).abs().max((r[1] * inv[1]).abs())
     }
 
     /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`; returns `(y, f(y), iterations)`.
@@ -598,8 +598,12 @@ impl BitSolver {
             y = y_lin;
             f = self.law.eval(y[0], y[1]);
         }
+        let inv = [
+            1.0 / (SCALE[0] + y_lin[0].abs()),
+            1.0 / (SCALE[1] + y_lin[1].abs()),
+        ];
         let mut r = self.residual(y, y_lin, &f);
-        let mut rn = self.norm(r, y_lin);
+        let mut rn = Self::norm(r, inv);
         if rn <= self.tolerance {
             return Ok((y, f, 0));
         }
@@ -618,9 +622,10 @@ impl BitSolver {
                     y[0], y[1]
                 ));
             }
+            let inv_det = 1.0 / det;
             let d = [
-                (-r[0] * a11 + r[1] * a01) / det,
-                (r[0] * a10 - r[1] * a00) / det,
+                (-r[0] * a11 + r[1] * a01) * inv_det,
+                (r[0] * a10 - r[1] * a00) * inv_det,
             ];
             let mut lam = 1.0;
             let (yt, ft, rt, rtn) = loop {
@@ -628,7 +633,7 @@ impl BitSolver {
                 let ft = self.law.eval(yt[0], yt[1]);
                 if ft.force.is_finite() && ft.torque.is_finite() {
                     let rt = self.residual(yt, y_lin, &ft);
-                    let rtn = self.norm(rt, y_lin);
+                    let rtn = Self::norm(rt, inv);
                     if rtn < rn || lam < 1.0 / 1024.0 {
                         break (yt, ft, rt, rtn);
                     }
