@@ -201,13 +201,11 @@ fn monte_carlo<'py>(
     d.set_item("ok", ok.into_pyarray(py))?;
     d.set_item("failed", failed)?;
     d.set_item("time", out.time.into_pyarray(py))?;
-    let nt = out.bit_speed.first().map_or(0, |v| v.len());
     let bs = if out.bit_speed.is_empty() {
         numpy::PyArray2::<f64>::zeros(py, [0, 0], false)
     } else {
         PyArray2::from_vec2(py, &out.bit_speed).map_err(|e| internal(e.to_string()))?
     };
-    let _ = nt;
     d.set_item("bit_speed", bs)?;
     Ok(d)
 }
