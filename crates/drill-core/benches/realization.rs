@@ -46,13 +46,7 @@ fn monte_carlo(c: &mut Criterion) {
     g.throughput(Throughput::Elements(count as u64));
     let p = Params::default();
     for threads in [1usize, 2] {
-        let opts = McOptions {
-            first: 0,
-            count,
-            seed: 2010,
-            threads: Some(threads),
-            keep_bit_speed: 0,
-        };
+        let opts = McOptions::new(0, count, 2010, Some(threads));
         g.bench_function(format!("{threads}_threads"), |b| {
             b.iter(|| {
                 run_monte_carlo(

@@ -6,13 +6,7 @@ use drill_core::{run_monte_carlo, McOptions, Params};
 fn main() {
     let count: usize = std::env::args().nth(1).map_or(16, |s| s.parse().unwrap());
     let p = Params::default();
-    let opts = McOptions {
-        first: 0,
-        count,
-        seed: 2010,
-        threads: Some(1),
-        keep_bit_speed: 0,
-    };
+    let opts = McOptions::new(0, count, 2010, Some(1));
     let t = std::time::Instant::now();
     let out = run_monte_carlo(
         &p,

@@ -30,6 +30,19 @@ pub struct McOptions {
     pub keep_bit_speed: usize,
 }
 
+impl McOptions {
+    /// realizations `first .. first + count` of `seed`, on `threads` threads, no histories.
+    pub fn new(first: usize, count: usize, seed: u64, threads: Option<usize>) -> Self {
+        Self {
+            first,
+            count,
+            seed,
+            threads,
+            keep_bit_speed: 0,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct McOutput {
     /// one entry per realization, in order.

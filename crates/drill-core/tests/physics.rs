@@ -230,13 +230,7 @@ fn fatigue_cycle_counts_are_consistent() {
 }
 
 fn mc(p: &Params, seed: u64, threads: usize, count: usize) -> Vec<drill_core::metrics::Metrics> {
-    let opts = McOptions {
-        first: 0,
-        count,
-        seed,
-        threads: Some(threads),
-        keep_bit_speed: 0,
-    };
+    let opts = McOptions::new(0, count, seed, Some(threads));
     let out = run_monte_carlo(
         p,
         100.0,
@@ -275,13 +269,7 @@ fn monte_carlo_is_reproducible_and_thread_independent() {
         );
     }
     // chunking: realizations 3..6 run alone are the same as inside 0..6.
-    let opts = McOptions {
-        first: 3,
-        count: 3,
-        seed: 42,
-        threads: Some(2),
-        keep_bit_speed: 0,
-    };
+    let opts = McOptions::new(3, 3, 42, Some(2));
     let chunk = run_monte_carlo(
         &p,
         100.0,
@@ -308,13 +296,7 @@ fn zero_dispersions_reproduce_the_deterministic_run_exactly() {
 #[test]
 fn cancellation_stops_the_run() {
     let p = Params::default();
-    let opts = McOptions {
-        first: 0,
-        count: 8,
-        seed: 1,
-        threads: Some(2),
-        keep_bit_speed: 0,
-    };
+    let opts = McOptions::new(0, 8, 1, Some(2));
     let cancel = AtomicBool::new(true);
     let r = run_monte_carlo(&p, 100.0, 100e3, &opts, &AtomicUsize::new(0), &cancel);
     assert_eq!(r.unwrap_err(), drill_core::DrillError::Cancelled);
@@ -329,13 +311,7 @@ fn a_realization_that_reaches_stick_converges() {
     p.model.basis = Basis::ClampedTop;
     p.model.axial_modes = 6;
     p.model.torsional_modes = 12;
-    let opts = McOptions {
-        first: 36,
-        count: 1,
-        seed: 2010,
-        threads: Some(1),
-        keep_bit_speed: 0,
-    };
+    let opts = McOptions::new(36, 1, 2010, Some(1));
     let out = run_monte_carlo(
         &p,
         100.0,
