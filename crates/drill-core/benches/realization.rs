@@ -7,7 +7,7 @@ use std::time::Duration;
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use drill_core::model::DynamicModel;
 use drill_core::params::{Basis, ModelKind};
-use drill_core::simulate::{run, Germs, Record};
+use drill_core::simulate::{run, run_with, Germs, Record, StepForm};
 use drill_core::{run_monte_carlo, McOptions, Params};
 
 /// the paper's 13-mode model, the default reduced model, and the full-order model.
@@ -35,6 +35,22 @@ fn realization(c: &mut Criterion) {
         g.bench_function(name, |b| {
             b.iter(|| run(&p, &model, &Germs::default(), Record::Nothing, None).unwrap())
         });
+        if name != "full_order_241_dofs" {
+            // the baseline in the same run: the dense `2 n²` step instead of the spectral one.
+            g.bench_function(format!("{name}_dense_step"), |b| {
+                b.iter(|| {
+                    run_with(
+                        &p,
+                        &model,
+                        &Germs::default(),
+                        Record::Nothing,
+                        None,
+                        StepForm::Dense,
+                    )
+                    .unwrap()
+                })
+            });
+        }
     }
     g.finish();
 }

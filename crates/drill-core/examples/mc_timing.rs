@@ -1,4 +1,5 @@
-//! wall time of a Monte Carlo on one thread: `cargo run --release --example mc_timing -- [count]`
+//! wall time of a Monte Carlo of the paper's 13-mode model:
+//! `cargo run --release --example mc_timing -- [count] [threads]`
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 use drill_core::{run_monte_carlo, McOptions, Params};
@@ -6,7 +7,8 @@ use drill_core::{run_monte_carlo, McOptions, Params};
 fn main() {
     let count: usize = std::env::args().nth(1).map_or(16, |s| s.parse().unwrap());
     let p = Params::default();
-    let opts = McOptions::new(0, count, 2010, Some(1));
+    let threads: usize = std::env::args().nth(2).map_or(1, |s| s.parse().unwrap());
+    let opts = McOptions::new(0, count, 2010, Some(threads));
     let t = std::time::Instant::now();
     let out = run_monte_carlo(
         &p,
@@ -29,8 +31,9 @@ fn main() {
         .map(|r| r.as_ref().unwrap().newton_iterations_max)
         .fold(0.0, f64::max);
     println!(
-        "{count} realizations: {:.1} ms each (integration {:.1} ms), max Newton iterations {iters}",
+        "{count} realizations: {:.1} ms each (integration {:.1} ms), {:.1} realizations/s on {threads} threads, max Newton iterations {iters}",
         wall / count as f64 * 1e3,
-        inner / count as f64 * 1e3
+        inner / count as f64 * 1e3,
+        count as f64 / wall
     );
 }

@@ -28,6 +28,8 @@ pub struct BitRock {
     pub e2: f64,
     /// `G_b` (symmetric, `[[g11, g12], [g12, g22]]`); `None` is the mean law.
     pub germ: Option<[[f64; 2]; 2]>,
+    /// `1/a_2`, `a_1/a_2`, `a_3/a_2`: the mean law in the form evaluated per step.
+    k: [f64; 3],
 }
 
 impl BitRock {
@@ -40,6 +42,7 @@ impl BitRock {
             a5: p.a5,
             e2: p.regularization * p.regularization,
             germ,
+            k: [1.0 / p.a2, p.a1 / p.a2, p.a3 / p.a2],
         }
     }
 
@@ -47,7 +50,7 @@ impl BitRock {
     /// `f = -u̇ / (a_2 Z²) + a_3 ω / (a_2 Z) - a_1 / a_2`,
     /// `t = -u̇ a_4 Z² / ω - a_5 Z`, with `1/Z² = 1 + e²/ω²`, `ω/Z = sqrt(ω² + e²)` and
     /// `Z²/ω = ω / (ω² + e²)`.
-    #[inline]
+    #[inline(always)]
     pub fn mean(&self, ud: f64, w: f64) -> BitForces {
         // two divisions and one square root, independent of each other.
         let w2 = w * w;
@@ -57,11 +60,11 @@ impl BitRock {
         let r = r2.sqrt();
         let inv_r = r * inv_r2;
         let inv_w2 = inv_w * inv_w;
-        let inv_a2 = 1.0 / self.a2;
+        let [inv_a2, a1_a2, a3_a2] = self.k;
         let inv_z2 = 1.0 + self.e2 * inv_w2;
-        let force = (-ud * inv_z2 + self.a3 * r - self.a1) * inv_a2;
+        let force = a3_a2 * r - (ud * inv_a2) * inv_z2 - a1_a2;
         let df_dud = -inv_z2 * inv_a2;
-        let df_dw = (2.0 * ud * self.e2 * inv_w2 * inv_w + self.a3 * w * inv_r) * inv_a2;
+        let df_dw = 2.0 * (ud * inv_a2) * self.e2 * inv_w2 * inv_w + a3_a2 * w * inv_r;
         let h = w * inv_r2;
         let z = w * inv_r;
         let torque = -self.a4 * ud * h - self.a5 * z;
@@ -75,10 +78,18 @@ impl BitRock {
         }
     }
 
+    /// force (N) and torque (N m) of [`BitRock::eval`] without the jacobian (the same
+    /// arithmetic: the jacobian's operations are dead code here and compiled out).
+    #[inline(always)]
+    pub fn forces(&self, ud: f64, w: f64) -> [f64; 2] {
+        let b = self.eval(ud, w);
+        [b.force, b.torque]
+    }
+
     /// the law with `G_b` (Eq. 35, SPEC 4): `F_1 = G_11 f - G_12 s_1 s_2 ω`,
     /// `F_2 = G_22 t - G_21 s_1 s_2 u̇`, `s_1 = sqrt(max(-f,0) / max(u̇, 1e-4))`,
     /// `s_2 = sqrt(max(-t,0) / max(ω, 1e-2))`.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, ud: f64, w: f64) -> BitForces {
         let m = self.mean(ud, w);
         let Some(g) = self.germ else { return m };
@@ -104,10 +115,12 @@ impl BitRock {
         } else {
             (MIN_BIT_SPEED, [0.0, 0.0])
         };
-        let (inv_d1, inv_d2) = (1.0 / d1, 1.0 / d2);
+        // one division: 1/(d_1 d_2) gives both reciprocals.
+        let inv_d = 1.0 / (d1 * d2);
+        let (inv_d1, inv_d2) = (d2 * inv_d, d1 * inv_d);
         let a1 = n1 * inv_d1;
         let a2 = n2 * inv_d2;
-        let s = (a1 * a2).sqrt();
+        let s = ((n1 * n2) * inv_d).sqrt();
         let mut ds = [0.0; 2];
         if s > 0.0 {
             let half_inv_s = 0.5 / s;
@@ -118,8 +131,8 @@ impl BitRock {
                 ds[k] = (da1 * a2 + a1 * da2) * half_inv_s;
             }
         }
-        let force = g[0][0] * m.force - g[0][1] * s * w;
-        let torque = g[1][1] * m.torque - g[1][0] * s * ud;
+        let force = g[0][0] * m.force - (g[0][1] * w) * s;
+        let torque = g[1][1] * m.torque - (g[1][0] * ud) * s;
         BitForces {
             force,
             torque,

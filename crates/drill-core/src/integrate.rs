@@ -34,6 +34,146 @@ pub trait LinearSystem: Sync {
     ) -> Vec<f64>;
 }
 
+/// the rows observed at every step: the bit DOFs and the strain `u'` and twist `θ'` of the
+/// stress element (finite differences over the element, 1/m).
+#[derive(Debug, Clone)]
+pub struct OutputRows {
+    pub bit_u: Row,
+    pub bit_theta: Row,
+    pub strain: Row,
+    pub twist: Row,
+}
+
+/// the linear part of a run as the time loop sees it: one Newmark step, split around the
+/// `2 x 2` bit solve.
+pub trait Stepper {
+    /// starts the step to time `t` (s): the bit velocities `y_lin = P v_{n+1}` of the linear
+    /// part, i.e. without this step's bit forces (`u̇` in m/s, total `ω` in rad/s).
+    /// `observe_next` says whether [`Stepper::outputs`] is needed after the *next* step (a
+    /// stepper may skip that work otherwise, and then gives NaN there).
+    fn predict(&mut self, t: f64, observe_next: bool) -> [f64; 2];
+    /// ends the step to `t` with its converged bit force (N) and torque (N m); `q` receives
+    /// the generalized displacements `q_{n+1}` when given.
+    fn correct(&mut self, t: f64, force: f64, torque: f64, q: Option<&mut [f64]>);
+    /// `[bit_u · q, strain · q, twist · q]` of the last corrected state.
+    fn outputs(&self) -> [f64; 3];
+    /// whether the state is finite.
+    fn is_finite(&self) -> bool;
+}
+
+/// the Newmark step in the original coordinates, for any [`LinearSystem`].
+pub struct NewmarkStepper<'a, L: LinearSystem> {
+    sys: &'a L,
+    rows: &'a OutputRows,
+    speed_offset: f64,
+    omega_top: f64,
+    dt: f64,
+    q: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    /// `[q̃ | ṽ]`
+    x: Vec<f64>,
+    al: Vec<f64>,
+    out: [f64; 3],
+}
+
+impl<'a, L: LinearSystem> NewmarkStepper<'a, L> {
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        sys: &'a L,
+        rows: &'a OutputRows,
+        speed_offset: f64,
+        omega_top: f64,
+        dt: f64,
+        q: Vec<f64>,
+        v: Vec<f64>,
+        a: Vec<f64>,
+    ) -> Self {
+        let n = sys.dim();
+        Self {
+            sys,
+            rows,
+            speed_offset,
+            omega_top,
+            dt,
+            q,
+            v,
+            a,
+            x: vec![0.0; 2 * n],
+            al: vec![0.0; n],
+            out: [0.0; 3],
+        }
+    }
+}
+
+impl<L: LinearSystem> Stepper for NewmarkStepper<'_, L> {
+    #[inline(always)]
+    fn predict(&mut self, t: f64, _observe_next: bool) -> [f64; 2] {
+        let (dt, hdt, qdt) = (self.dt, 0.5 * self.dt, NEWMARK_BETA * self.dt * self.dt);
+        let n = self.q.len();
+        {
+            let (qp, vp) = self.x.split_at_mut(n);
+            for ((((qp, vp), q), v), a) in qp
+                .iter_mut()
+                .zip(vp.iter_mut())
+                .zip(&self.q)
+                .zip(&self.v)
+                .zip(&self.a)
+            {
+                *qp = q + dt * v + qdt * a;
+                *vp = v + hdt * a;
+            }
+        }
+        self.sys
+            .linear_acceleration(&self.x, self.omega_top * t, &mut self.al);
+        let vp = &self.x[n..];
+        let r = self.rows;
+        [
+            r.bit_u.dot(vp) + hdt * r.bit_u.dot(&self.al),
+            r.bit_theta.dot(vp) + hdt * r.bit_theta.dot(&self.al) + self.speed_offset,
+        ]
+    }
+
+    #[inline(always)]
+    fn correct(&mut self, _t: f64, force: f64, torque: f64, q_out: Option<&mut [f64]>) {
+        let (hdt, qdt) = (0.5 * self.dt, NEWMARK_BETA * self.dt * self.dt);
+        let n = self.q.len();
+        let g = self.sys.bit_columns();
+        let (qp, vp) = self.x.split_at(n);
+        for (((((a, q), v), al), (g0, g1)), (qp, vp)) in self
+            .a
+            .iter_mut()
+            .zip(self.q.iter_mut())
+            .zip(self.v.iter_mut())
+            .zip(&self.al)
+            .zip(g[0].iter().zip(&g[1]))
+            .zip(qp.iter().zip(vp))
+        {
+            *a = al + g0 * force + g1 * torque;
+            *q = qp + qdt * *a;
+            *v = vp + hdt * *a;
+        }
+        let r = self.rows;
+        self.out = [
+            r.bit_u.dot(&self.q),
+            r.strain.dot(&self.q),
+            r.twist.dot(&self.q),
+        ];
+        if let Some(out) = q_out {
+            out.copy_from_slice(&self.q);
+        }
+    }
+
+    #[inline(always)]
+    fn outputs(&self) -> [f64; 3] {
+        self.out
+    }
+
+    fn is_finite(&self) -> bool {
+        self.q.iter().chain(&self.v).all(|x| x.is_finite())
+    }
+}
+
 /// dense system of a reduced model; matrices row-major `n × n`.
 #[derive(Debug, Clone)]
 pub struct DenseSystem {
@@ -144,12 +284,26 @@ impl DenseSystem {
     }
 }
 
+impl DenseSystem {
+    /// `(A, a_f, a_t)` of `a_lin = a_f + a_t Ω t - A [q̃ | ṽ]`, `A` row-major `n × 2n`.
+    pub fn step_operator(&self) -> (Vec<f64>, &[f64], &[f64]) {
+        let (n, np) = (self.n, self.stride);
+        let mut a = vec![0.0; 2 * n * n];
+        for i in 0..n {
+            for j in 0..2 * n {
+                a[i * 2 * n + j] = self.aqv[j * np + i];
+            }
+        }
+        (a, &self.af, &self.at)
+    }
+}
+
 impl LinearSystem for DenseSystem {
     fn dim(&self) -> usize {
         self.n
     }
 
-    #[inline]
+    #[inline(always)]
     fn linear_acceleration(&self, x: &[f64], target: f64, out: &mut [f64]) {
         // register-blocked column sum: BLOCK rows at a time, the q̃ and ṽ halves in two sets
         // of accumulators (short dependency chains, no stores in the inner loop).
@@ -348,7 +502,7 @@ impl LinearSystem for TriSystem {
         self.n
     }
 
-    #[inline]
+    #[inline(always)]
     fn linear_acceleration(&self, x: &[f64], target: f64, out: &mut [f64]) {
         let (qp, vp) = x.split_at(self.n);
         self.residual(qp, vp, out);
@@ -419,31 +573,41 @@ impl BitSolver {
         }
     }
 
-    #[inline]
-    fn residual(&self, y: [f64; 2], y_lin: [f64; 2], f: &BitForces) -> [f64; 2] {
+    #[inline(always)]
+    fn residual(&self, y: [f64; 2], y_lin: [f64; 2], f: [f64; 2]) -> [f64; 2] {
         let h = &self.hw;
         [
-            y[0] - y_lin[0] - h[0][0] * f.force - h[0][1] * f.torque,
-            y[1] - y_lin[1] - h[1][0] * f.force - h[1][1] * f.torque,
+            y[0] - y_lin[0] - h[0][0] * f[0] - h[0][1] * f[1],
+            y[1] - y_lin[1] - h[1][0] * f[0] - h[1][1] * f[1],
         ]
     }
 
-    /// scaled max-norm of a residual; `inv` are the inverse scales `1 / (s_k + |y_lin,k|)`.
-    #[inline]
-    fn norm(r: [f64; 2], inv: [f64; 2]) -> f64 {
-        (r[0] * inv[0]).abs().max((r[1] * inv[1]).abs())
+    /// whether `|r_k| ≤ tol s_k` for both components (`s_k = scale_k + |y_lin,k|`).
+    #[inline(always)]
+    fn small(&self, r: [f64; 2], s: [f64; 2]) -> bool {
+        r[0].abs() <= self.tolerance * s[0] && r[1].abs() <= self.tolerance * s[1]
     }
 
-    /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`; returns `(y, f(y), iterations)`.
+    /// whether `a` is smaller than `b` in the scaled max-norm `max_k |r_k| / s_k`
+    /// (cross-multiplied by `s_0 s_1`: no division).
+    #[inline(always)]
+    fn smaller(a: [f64; 2], b: [f64; 2], s: [f64; 2]) -> bool {
+        (a[0].abs() * s[1]).max(a[1].abs() * s[0]) < (b[0].abs() * s[1]).max(b[1].abs() * s[0])
+    }
+
+    /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`, with `f = law(y)` (which the caller
+    /// may evaluate early, off the critical path); returns `(y, f(y), iterations)`, where the
+    /// jacobian of `f(y)` is not evaluated (NaN) when Newton converged.
     /// a backtracking line search keeps the iteration away from the singularity of the
     /// law at `ω = 0`; failure to converge is an error.
-    #[inline]
+    #[inline(always)]
     pub fn solve(
         &self,
         y_lin: [f64; 2],
         y: [f64; 2],
+        f: BitForces,
     ) -> std::result::Result<([f64; 2], BitForces, usize), String> {
-        match self.newton(y_lin, y, self.max_iterations.min(NEWTON_BEFORE_FALLBACK)) {
+        match self.newton(y_lin, y, f, self.max_iterations.min(NEWTON_BEFORE_FALLBACK)) {
             Ok(r) => Ok(r),
             Err(first) => self
                 .nested(y_lin, y)
@@ -585,29 +749,30 @@ impl BitSolver {
         Err(format!("no root of the axial equation at ω = {w}"))
     }
 
-    /// damped 2-D Newton on the two bit velocities.
-    #[inline]
+    /// damped 2-D Newton on the two bit velocities, from `y` with `f = law(y)`.
+    #[inline(always)]
     fn newton(
         &self,
         y_lin: [f64; 2],
         mut y: [f64; 2],
+        mut f: BitForces,
         max_iterations: usize,
     ) -> std::result::Result<([f64; 2], BitForces, usize), String> {
-        let mut f = self.law.eval(y[0], y[1]);
         if !(f.force.is_finite() && f.torque.is_finite()) {
             y = y_lin;
             f = self.law.eval(y[0], y[1]);
         }
-        let inv = [
-            1.0 / (SCALE[0] + y_lin[0].abs()),
-            1.0 / (SCALE[1] + y_lin[1].abs()),
-        ];
-        let mut r = self.residual(y, y_lin, &f);
-        let mut rn = Self::norm(r, inv);
-        if rn <= self.tolerance {
+        let s = [SCALE[0] + y_lin[0].abs(), SCALE[1] + y_lin[1].abs()];
+        let mut fv = [f.force, f.torque];
+        let mut r = self.residual(y, y_lin, fv);
+        if self.small(r, s) {
             return Ok((y, f, 0));
         }
         for it in 0..max_iterations {
+            if it > 0 {
+                // the jacobian at the new iterate (the last step evaluated the forces only).
+                f = self.law.eval(y[0], y[1]);
+            }
             let h = &self.hw;
             let j = &f.jacobian;
             // J = I - Δt/2 W ∂f/∂y
@@ -627,35 +792,41 @@ impl BitSolver {
                 (-r[0] * a11 + r[1] * a01) * inv_det,
                 (r[0] * a10 - r[1] * a00) * inv_det,
             ];
+            // the full step first; halve it while the residual does not decrease.
             let mut lam = 1.0;
-            let (yt, ft, rt, rtn) = loop {
-                let yt = [y[0] + lam * d[0], y[1] + lam * d[1]];
-                let ft = self.law.eval(yt[0], yt[1]);
-                if ft.force.is_finite() && ft.torque.is_finite() {
-                    let rt = self.residual(yt, y_lin, &ft);
-                    let rtn = Self::norm(rt, inv);
-                    if rtn < rn || lam < 1.0 / 1024.0 {
-                        break (yt, ft, rt, rtn);
+            let mut yt = [y[0] + d[0], y[1] + d[1]];
+            let (ft, rt) = loop {
+                let ft = self.law.forces(yt[0], yt[1]);
+                if ft[0].is_finite() && ft[1].is_finite() {
+                    let rt = self.residual(yt, y_lin, ft);
+                    if Self::smaller(rt, r, s) || lam < 1.0 / 1024.0 {
+                        break (ft, rt);
                     }
                 }
                 lam *= 0.5;
                 if lam < 1e-6 {
                     return Err(format!("line search failed at u̇ = {}, ω = {}", y[0], y[1]));
                 }
+                yt = [y[0] + lam * d[0], y[1] + lam * d[1]];
             };
             // converged when the scaled residual is below the tolerance (quadratic convergence
             // makes one step from the predictor enough in smooth phases) or the step is.
-            let converged = rtn <= self.tolerance
+            let converged = self.small(rt, s)
                 || ((lam * d[0]).abs() <= self.tolerance * (SCALE[0] + yt[0].abs())
                     && (lam * d[1]).abs() <= self.tolerance * (SCALE[1] + yt[1].abs()));
             y = yt;
-            f = ft;
+            fv = ft;
             r = rt;
-            rn = rtn;
             if converged {
+                let f = BitForces {
+                    force: fv[0],
+                    torque: fv[1],
+                    jacobian: [[f64::NAN; 2]; 2],
+                };
                 return Ok((y, f, it + 1));
             }
         }
+        let rn = (r[0] / s[0]).abs().max((r[1] / s[1]).abs());
         Err(format!(
             "no convergence in {max_iterations} iterations (u̇ = {}, ω = {}, scaled residual {rn:e})",
             y[0], y[1]

@@ -16,6 +16,7 @@ pub mod model;
 pub mod montecarlo;
 pub mod params;
 pub mod simulate;
+pub mod spectral;
 
 pub use error::{DrillError, Result};
 pub use montecarlo::{run_monte_carlo, McOptions, McOutput};

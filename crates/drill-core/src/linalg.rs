@@ -174,13 +174,23 @@ pub fn generalized_eigen(k: &Mat<f64>, m: &Mat<f64>) -> Result<(Vec<f64>, Mat<f6
     Ok((values, phi))
 }
 
+/// `first[i]`: the first column with a nonzero in row `i` of the lower-triangular `L` (the
+/// Cholesky factor of a banded matrix is banded: a tridiagonal mass matrix gives a bidiagonal
+/// `L`, and the solves below cost `O(n²)` instead of `O(n³)`).
+fn row_starts(l: &Mat<f64>) -> Vec<usize> {
+    (0..l.nrows())
+        .map(|i| (0..i).find(|&k| l[(i, k)] != 0.0).unwrap_or(i))
+        .collect()
+}
+
 /// solves `L X = B` in place for lower-triangular `L` (columns of `B` independent).
 fn lower_solve(l: &Mat<f64>, b: &mut Mat<f64>) {
     let n = l.nrows();
+    let first = row_starts(l);
     for c in 0..b.ncols() {
         for i in 0..n {
             let mut s = b[(i, c)];
-            for k in 0..i {
+            for k in first[i]..i {
                 s -= l[(i, k)] * b[(k, c)];
             }
             b[(i, c)] = s / l[(i, i)];
@@ -191,10 +201,19 @@ fn lower_solve(l: &Mat<f64>, b: &mut Mat<f64>) {
 /// solves `Lᵀ X = B` in place for lower-triangular `L`.
 fn upper_solve_lt(l: &Mat<f64>, b: &mut Mat<f64>) {
     let n = l.nrows();
+    let first = row_starts(l);
+    // column i of Lᵀ (row i of L) is nonzero on first[i]..=i: row k of Lᵀ is nonzero from k to
+    // last[k] = max { i : first[i] <= k }.
+    let mut last: Vec<usize> = (0..n).collect();
+    for (i, &f) in first.iter().enumerate() {
+        for lk in last.iter_mut().take(i).skip(f) {
+            *lk = (*lk).max(i);
+        }
+    }
     for c in 0..b.ncols() {
         for i in (0..n).rev() {
             let mut s = b[(i, c)];
-            for k in i + 1..n {
+            for k in i + 1..=last[i] {
                 s -= l[(k, i)] * b[(k, c)];
             }
             b[(i, c)] = s / l[(i, i)];
@@ -219,7 +238,7 @@ pub fn spd_inverse(a: &[f64], n: usize) -> Result<Vec<f64>> {
 }
 
 /// `Σ a_i b_i` with four independent partial sums (vectorisable, fixed summation order).
-#[inline]
+#[inline(always)]
 pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let n = a.len().min(b.len());
     let (a, b) = (&a[..n], &b[..n]);

@@ -72,7 +72,7 @@ impl Metrics {
 
 /// von Mises stress at radius `r_0` (Appendix B with Eq. 12-13, SPEC 5):
 /// `σ_xx = E (u' + ½u'² + ½ r_0² θ'²)`, `τ = G r_0 θ'`, `σ = k_f sqrt(σ_xx² + 3 τ²)` (Pa).
-#[inline]
+#[inline(always)]
 pub fn von_mises(strain: f64, twist: f64, r0: f64, e: f64, g: f64, kf: f64) -> f64 {
     let sxx = e * (strain + 0.5 * strain * strain + 0.5 * r0 * r0 * twist * twist);
     let tau = g * r0 * twist;

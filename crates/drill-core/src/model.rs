@@ -32,7 +32,7 @@ impl Row {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     pub fn dot(&self, x: &[f64]) -> f64 {
         if self.idx.len() == x.len() {
             // dense row (reduced model): idx = 0..n

@@ -6,10 +6,13 @@ use std::time::Instant;
 
 use crate::bitrock::BitRock;
 use crate::error::{DrillError, Result};
-use crate::integrate::{BitSolver, DenseSystem, LinearSystem, TriSystem};
+use crate::integrate::{
+    BitSolver, DenseSystem, LinearSystem, NewmarkStepper, OutputRows, Stepper, TriSystem,
+};
 use crate::metrics::{fatigue, von_mises, Metrics};
-use crate::model::{DynamicModel, Structure};
+use crate::model::{DynamicModel, Row, Structure};
 use crate::params::{whole_steps, Basis, Params};
+use crate::spectral::SpectralStepper;
 
 /// which time histories to keep.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -94,6 +97,18 @@ pub fn reduced_matrices(
     (m, c, k)
 }
 
+/// how the linear part of a reduced model's step is computed: both give the same
+/// recurrence (to round-off).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepForm {
+    /// the eigenbasis of the step map ([`crate::spectral`], `O(n)` per step), or the dense
+    /// step when the map is not safely diagonalisable.
+    #[default]
+    Auto,
+    /// the dense `2 n²` product in modal coordinates.
+    Dense,
+}
+
 /// integrates one realization of `model` with `germs`.
 pub fn run(
     params: &Params,
@@ -102,8 +117,85 @@ pub fn run(
     record: Record,
     cancel: Option<&AtomicBool>,
 ) -> Result<Simulation> {
-    let dt = params.integration.time_step;
+    run_with(params, model, germs, record, cancel, StepForm::Auto)
+}
+
+/// the observed rows: bit DOFs, and `u'`, `θ'` of the stress element as
+/// `(row(lower node) - row(upper node)) / l_e` (sparse in the full-order model).
+fn output_rows(model: &DynamicModel) -> OutputRows {
+    let obs = &model.obs;
+    let le = model.element_length;
+    let diff = |r: &[Row; 2]| {
+        let mut idx: Vec<usize> = r[0].idx.iter().chain(&r[1].idx).copied().collect();
+        idx.sort_unstable();
+        idx.dedup();
+        let val = idx
+            .iter()
+            .map(|&i| {
+                let at = |row: &Row| {
+                    row.idx
+                        .iter()
+                        .zip(&row.val)
+                        .filter(|(&j, _)| j == i)
+                        .map(|(_, v)| v)
+                        .sum::<f64>()
+                };
+                (at(&r[1]) - at(&r[0])) / le
+            })
+            .collect();
+        Row { idx, val }
+    };
+    OutputRows {
+        bit_u: obs.bit_u.clone(),
+        bit_theta: obs.bit_theta.clone(),
+        strain: diff(&obs.stress_u),
+        twist: diff(&obs.stress_theta),
+    }
+}
+
+/// the rigid-motion start (SPEC 3): `q = 0`, `v` the rigid motion, the bit forces of that
+/// motion and the consistent acceleration.
+struct Start {
+    q: Vec<f64>,
+    v: Vec<f64>,
+    a: Vec<f64>,
+    y: [f64; 2],
+    forces: [f64; 2],
+}
+
+fn start<L: LinearSystem>(model: &DynamicModel, sys: &L, law: &BitRock) -> Start {
+    let obs = &model.obs;
+    let q = vec![0.0; sys.dim()];
+    let v = model.initial_velocity.clone();
+    let y = [
+        obs.bit_u.dot(&v),
+        obs.bit_theta.dot(&v) + model.speed_offset,
+    ];
+    let f = law.eval(y[0], y[1]);
+    let a = sys.initial_acceleration(&q, &v, [f.force, f.torque], obs);
+    Start {
+        q,
+        v,
+        a,
+        y,
+        forces: [f.force, f.torque],
+    }
+}
+
+/// [`run`] with a choice of step form (reduced models only; the full-order model has one).
+pub fn run_with(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+    record: Record,
+    cancel: Option<&AtomicBool>,
+    form: StepForm,
+) -> Result<Simulation> {
+    let clock = Instant::now();
+    let ip = &params.integration;
+    let dt = ip.time_step;
     let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+    let rows = output_rows(model);
     match &model.structure {
         Structure::Modal { omega, rigid, .. } => {
             let (m, c, k) = reduced_matrices(omega, *rigid, model.alpha, model.beta, germs);
@@ -116,7 +208,50 @@ pub fn run(
                 &model.obs,
                 dt,
             )?;
-            integrate(params, model, &sys, law, record, cancel)
+            let solver = BitSolver::new(
+                &sys,
+                &model.obs,
+                law,
+                dt,
+                ip.newton_tolerance,
+                ip.newton_max_iterations,
+            );
+            let s0 = start(model, &sys, &law);
+            let spectral = match form {
+                StepForm::Auto => SpectralStepper::new(
+                    &sys,
+                    &rows,
+                    model.obs.top_theta.as_ref(),
+                    model.speed_offset,
+                    model.omega_top,
+                    dt,
+                    &s0.q,
+                    &s0.v,
+                    &s0.a,
+                )
+                .ok(),
+                StepForm::Dense => None,
+            };
+            match spectral {
+                Some(mut st) => integrate(
+                    params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
+                ),
+                None => {
+                    let mut st = NewmarkStepper::new(
+                        &sys,
+                        &rows,
+                        model.speed_offset,
+                        model.omega_top,
+                        dt,
+                        s0.q.clone(),
+                        s0.v.clone(),
+                        s0.a.clone(),
+                    );
+                    integrate(
+                        params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
+                    )
+                }
+            }
         }
         Structure::Full { axial, torsional } => {
             if germs.mass.is_some() || germs.damping.is_some() || germs.stiffness.is_some() {
@@ -136,9 +271,57 @@ pub fn run(
                 &model.obs,
                 dt,
             )?;
-            integrate(params, model, &sys, law, record, cancel)
+            let solver = BitSolver::new(
+                &sys,
+                &model.obs,
+                law,
+                dt,
+                ip.newton_tolerance,
+                ip.newton_max_iterations,
+            );
+            let s0 = start(model, &sys, &law);
+            let mut st = NewmarkStepper::new(
+                &sys,
+                &rows,
+                model.speed_offset,
+                model.omega_top,
+                dt,
+                s0.q.clone(),
+                s0.v.clone(),
+                s0.a.clone(),
+            );
+            integrate(
+                params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
+            )
         }
     }
+}
+
+/// whether a run of the reduced `model` with `germs` takes the spectral step (rather than
+/// falling back to the dense one); `false` for the full-order model.
+pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
+    let Structure::Modal { omega, rigid, .. } = &model.structure else {
+        return Ok(false);
+    };
+    let dt = params.integration.time_step;
+    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+    let (m, c, k) = reduced_matrices(omega, *rigid, model.alpha, model.beta, germs);
+    let top = model.obs.top_theta.as_ref();
+    let sys = DenseSystem::new(&m, &c, &k, &model.load, top, &model.obs, dt)?;
+    let s0 = start(model, &sys, &law);
+    let rows = output_rows(model);
+    Ok(SpectralStepper::new(
+        &sys,
+        &rows,
+        top,
+        model.speed_offset,
+        model.omega_top,
+        dt,
+        &s0.q,
+        &s0.v,
+        &s0.a,
+    )
+    .is_ok())
 }
 
 /// `‖ū - Ω t 1_θ‖²`: the displacement from the prestressed state without the imposed
@@ -173,15 +356,69 @@ fn displacement_norm(model: &DynamicModel, q: &[f64], t: f64) -> f64 {
     }
 }
 
-fn integrate<L: LinearSystem>(
+/// the time loop, compiled for AVX2 when the CPU has it (chosen at run time; AVX-512 measured
+/// no faster here). the arithmetic is the same in both versions (no fused multiply-add, fixed
+/// summation order), so results are bit-identical whatever the instruction set.
+#[allow(clippy::too_many_arguments)]
+fn integrate<S: Stepper>(
     params: &Params,
     model: &DynamicModel,
-    sys: &L,
-    law: BitRock,
+    stepper: &mut S,
+    solver: &BitSolver,
+    s0: &Start,
+    rows: &OutputRows,
     record: Record,
     cancel: Option<&AtomicBool>,
+    clock: Instant,
 ) -> Result<Simulation> {
-    let start = Instant::now();
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe {
+                integrate_avx2(
+                    params, model, stepper, solver, s0, rows, record, cancel, clock,
+                )
+            };
+        }
+    }
+    integrate_loop(
+        params, model, stepper, solver, s0, rows, record, cancel, clock,
+    )
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn integrate_avx2<S: Stepper>(
+    params: &Params,
+    model: &DynamicModel,
+    stepper: &mut S,
+    solver: &BitSolver,
+    s0: &Start,
+    rows: &OutputRows,
+    record: Record,
+    cancel: Option<&AtomicBool>,
+    clock: Instant,
+) -> Result<Simulation> {
+    integrate_loop(
+        params, model, stepper, solver, s0, rows, record, cancel, clock,
+    )
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn integrate_loop<S: Stepper>(
+    params: &Params,
+    model: &DynamicModel,
+    stepper: &mut S,
+    solver: &BitSolver,
+    s0: &Start,
+    rows: &OutputRows,
+    record: Record,
+    cancel: Option<&AtomicBool>,
+    clock: Instant,
+) -> Result<Simulation> {
     let ip = &params.integration;
     let dt = ip.time_step;
     let steps = whole_steps(ip.duration, dt).expect("validated");
@@ -190,67 +427,43 @@ fn integrate<L: LinearSystem>(
         .expect("validated")
         .min(steps);
     let every = ((ip.history_interval / dt).round() as usize).max(1);
-    let n = sys.dim();
-    let obs = &model.obs;
-    let solver = BitSolver::new(
-        sys,
-        obs,
-        law,
-        dt,
-        ip.newton_tolerance,
-        ip.newton_max_iterations,
-    );
-    let g = sys.bit_columns().clone();
+    let n = s0.q.len();
 
     let s = &params.string;
     let r0 = 0.5 * s.pipe_outer_diameter;
     let e_mod = s.young_modulus;
     let g_mod = e_mod / (2.0 * (1.0 + s.poisson_ratio));
     let kf = params.fatigue.stress_concentration;
-    let le = model.element_length;
-    // u' and θ' of the stress element as rows: (row(node b) - row(node a)) / l_e.
-    let diff = |r: &[crate::model::Row; 2]| {
-        let mut d = r[1].to_dense(n);
-        for (&i, v) in r[0].idx.iter().zip(&r[0].val) {
-            d[i] -= v;
-        }
-        d.iter_mut().for_each(|x| *x /= le);
-        crate::model::Row::dense(d)
-    };
-    let (strain_row, twist_row) = (diff(&obs.stress_u), diff(&obs.stress_theta));
-    let stress = |q: &[f64]| {
-        let strain = model.static_strain + strain_row.dot(q);
-        let twist = twist_row.dot(q);
-        von_mises(strain, twist, r0, e_mod, g_mod, kf)
-    };
+    // out = [bit_u · q, u' (dynamic), θ']
+    let stress =
+        |out: [f64; 3]| von_mises(model.static_strain + out[1], out[2], r0, e_mod, g_mod, kf);
 
-    let mut q = vec![0.0; n];
-    let mut v = model.initial_velocity.clone();
-    let mut y = [
-        obs.bit_u.dot(&v),
-        obs.bit_theta.dot(&v) + model.speed_offset,
+    let mut y = s0.y;
+    let mut f = [s0.forces[0], s0.forces[1]];
+    let mut y_prev = y;
+    let mut y_pp = y;
+    let out0 = [
+        rows.bit_u.dot(&s0.q),
+        rows.strain.dot(&s0.q),
+        rows.twist.dot(&s0.q),
     ];
-    let mut f = solver.law.eval(y[0], y[1]);
-    let mut a = sys.initial_acceleration(&q, &v, [f.force, f.torque], obs);
-    // x = [q̃ | ṽ]
-    let (mut x, mut al) = (vec![0.0; 2 * n], vec![0.0; n]);
-    let target = |t: f64| model.omega_top * t;
+    let mut q = vec![0.0; n];
 
     let mut hist = History::default();
-    let push = |h: &mut History, t: f64, q: &[f64], y: [f64; 2], ff: f64, ft: f64| {
+    let push = |h: &mut History, t: f64, out: [f64; 3], y: [f64; 2], f: [f64; 2]| {
         h.time.push(t);
         h.bit_speed.push(y[1]);
         if record == Record::All {
             h.bit_displacement
-                .push(model.static_bit_displacement + obs.bit_u.dot(q));
+                .push(model.static_bit_displacement + out[0]);
             h.rate_of_penetration.push(y[0]);
-            h.weight_on_bit.push(ff);
-            h.torque_on_bit.push(ft);
-            h.von_mises_stress.push(stress(q));
+            h.weight_on_bit.push(f[0]);
+            h.torque_on_bit.push(f[1]);
+            h.von_mises_stress.push(stress(out));
         }
     };
     if record != Record::Nothing {
-        push(&mut hist, 0.0, &q, y, f.force, f.torque);
+        push(&mut hist, 0.0, out0, y, f);
     }
 
     let window = i1 - i0 + 1;
@@ -261,10 +474,8 @@ fn integrate<L: LinearSystem>(
     let mut norm_prev: Option<f64> = None;
     let mut norm_integral = 0.0;
     let mut iters_max = 0usize;
-    let hdt = 0.5 * dt;
-    let qdt = 0.25 * dt * dt;
-    let mut sample = |i: usize, q: &[f64], y: [f64; 2], ff: f64, sigma: &mut Vec<f64>| {
-        sigma.push(stress(q));
+    let mut sample = |i: usize, out: [f64; 3], y: [f64; 2], ff: f64, sigma: &mut Vec<f64>| {
+        sigma.push(stress(out));
         wmin = wmin.min(y[1]);
         wmax = wmax.max(y[1]);
         sum_f += ff;
@@ -275,73 +486,66 @@ fn integrate<L: LinearSystem>(
             stick += 1;
         }
         if i == i0 {
-            u_t0 = obs.bit_u.dot(q);
+            u_t0 = out[0];
         }
         if i == i1 {
-            u_t1 = obs.bit_u.dot(q);
+            u_t1 = out[0];
         }
     };
     if i0 == 0 {
-        sample(0, &q, y, f.force, &mut sigma);
+        sample(0, out0, y, f[0], &mut sigma);
     }
 
+    let mut phase = 0usize;
     for step in 1..=steps {
         let t = step as f64 * dt;
-        {
-            let (qp, vp) = x.split_at_mut(n);
-            for ((((qp, vp), q), v), a) in qp.iter_mut().zip(vp.iter_mut()).zip(&q).zip(&v).zip(&a)
-            {
-                *qp = q + dt * v + qdt * a;
-                *vp = v + hdt * a;
-            }
+        // `phase = step % every`, kept by a counter (no integer division in the loop).
+        phase += 1;
+        if phase == every {
+            phase = 0;
         }
-        sys.linear_acceleration(&x, target(t), &mut al);
-        let (qp, vp) = x.split_at(n);
-        let y_lin = [
-            obs.bit_u.dot(vp) + hdt * obs.bit_u.dot(&al),
-            obs.bit_theta.dot(vp) + hdt * obs.bit_theta.dot(&al) + model.speed_offset,
-        ];
-        // guess: the linear prediction with the previous bit forces.
-        let h = &solver.hw;
+        let next = step + 1;
+        let observe_next =
+            (next >= i0 && next <= i1) || (phase + 1 == every && record == Record::All);
+        let y_lin = stepper.predict(t, observe_next);
+        // guess: the bit velocities extrapolated linearly in time (an O(Δt²) guess, so one
+        // Newton iteration usually converges). it does not depend on this step's linear part,
+        // so the law and its jacobian there are evaluated while that part is computed.
         let guess = [
-            y_lin[0] + h[0][0] * f.force + h[0][1] * f.torque,
-            y_lin[1] + h[1][0] * f.force + h[1][1] * f.torque,
+            3.0 * (y[0] - y_prev[0]) + y_pp[0],
+            3.0 * (y[1] - y_prev[1]) + y_pp[1],
         ];
+        let f_guess = solver.law.eval(guess[0], guess[1]);
         let (yn, fnew, it) =
             solver
-                .solve(y_lin, guess)
+                .solve(y_lin, guess, f_guess)
                 .map_err(|message| DrillError::NonConvergence {
                     step,
                     time: t,
                     message,
                 })?;
         iters_max = iters_max.max(it);
+        y_pp = y_prev;
+        y_prev = y;
         y = yn;
-        f = fnew;
-        for (((((a, q), v), al), (g0, g1)), (qp, vp)) in a
-            .iter_mut()
-            .zip(q.iter_mut())
-            .zip(v.iter_mut())
-            .zip(&al)
-            .zip(g[0].iter().zip(&g[1]))
-            .zip(qp.iter().zip(vp))
-        {
-            *a = al + g0 * f.force + g1 * f.torque;
-            *q = qp + qdt * *a;
-            *v = vp + hdt * *a;
+        f = [fnew.force, fnew.torque];
+        let checkpoint = phase == 0;
+        let in_window = step >= i0 && step <= i1;
+        let want_q = checkpoint && in_window;
+        stepper.correct(t, f[0], f[1], if want_q { Some(&mut q[..]) } else { None });
+        let out = stepper.outputs();
+        if in_window {
+            sample(step, out, y, f[0], &mut sigma);
         }
-        if step >= i0 && step <= i1 {
-            sample(step, &q, y, f.force, &mut sigma);
-        }
-        if step % every == 0 {
-            if !(y[0].is_finite() && y[1].is_finite() && q.iter().all(|x| x.is_finite())) {
+        if checkpoint {
+            if !(y[0].is_finite() && y[1].is_finite() && stepper.is_finite()) {
                 return Err(DrillError::NonFinite {
                     step,
                     time: t,
                     what: "state".into(),
                 });
             }
-            if step >= i0 && step <= i1 {
+            if want_q {
                 let nrm = displacement_norm(model, &q, t);
                 if let Some(p) = norm_prev {
                     norm_integral += 0.5 * (p + nrm) * every as f64 * dt;
@@ -349,7 +553,7 @@ fn integrate<L: LinearSystem>(
                 norm_prev = Some(nrm);
             }
             if record != Record::Nothing {
-                push(&mut hist, t, &q, y, f.force, f.torque);
+                push(&mut hist, t, out, y, f);
             }
         }
         if step % 1024 == 0 {
@@ -389,7 +593,7 @@ fn integrate<L: LinearSystem>(
         drilled_length: drilled,
         displacement_norm_integral: norm_integral,
         newton_iterations_max: iters_max as f64,
-        wall_time_s: start.elapsed().as_secs_f64(),
+        wall_time_s: clock.elapsed().as_secs_f64(),
     };
     if !(metrics.rate_of_penetration.is_finite() && metrics.von_mises_max.is_finite()) {
         return Err(DrillError::NonFinite {

@@ -330,3 +330,45 @@ fn a_realization_that_reaches_stick_converges() {
     assert!(m.stick_fraction > 0.0);
     assert!(m.rate_of_penetration.is_finite() && m.rate_of_penetration > 0.0);
 }
+
+/// the spectral step (eigenbasis of the Newmark map) and the dense step are the same
+/// recurrence: metrics agree to round-off, for the mean model and for dense random matrices,
+/// in both ways of imposing the top rotation.
+#[test]
+fn spectral_and_dense_steps_agree() {
+    use drill_core::model::{DynamicModel, Structure};
+    use drill_core::montecarlo::draw_germs;
+    use drill_core::simulate::{run_with, uses_spectral_step, Germs, StepForm};
+    for basis in [Basis::FreeFree, Basis::ClampedTop] {
+        let mut p = short(Params::default());
+        p.model.basis = basis;
+        let model = DynamicModel::new(&p, 100.0, 100e3).unwrap();
+        let Structure::Modal { rigid, .. } = &model.structure else {
+            unreachable!()
+        };
+        let random = draw_germs(&p, model.n, *rigid, 2010, 3).unwrap();
+        for germs in [Germs::default(), random] {
+            assert!(uses_spectral_step(&p, &model, &germs).unwrap(), "{basis:?}");
+            let a = run_with(&p, &model, &germs, Record::All, None, StepForm::Auto).unwrap();
+            let b = run_with(&p, &model, &germs, Record::All, None, StepForm::Dense).unwrap();
+            for ((k, x), (_, y)) in a.metrics.pairs().iter().zip(b.metrics.pairs().iter()) {
+                if *k == "wall_time_s" || *k == "newton_iterations_max" || *k == "fatigue_cycles" {
+                    continue;
+                }
+                assert!(
+                    (x - y).abs() <= 1e-8 * y.abs().max(1e-9),
+                    "{basis:?} {k}: {x} vs {y}"
+                );
+            }
+            assert_eq!(a.metrics.fatigue_cycles, b.metrics.fatigue_cycles);
+            for (x, y) in a
+                .history
+                .von_mises_stress
+                .iter()
+                .zip(&b.history.von_mises_stress)
+            {
+                assert!((x - y).abs() <= 1e-8 * y.abs());
+            }
+        }
+    }
+}
