@@ -196,6 +196,14 @@ pub fn run_with(
     let dt = ip.time_step;
     let law = BitRock::new(&params.bit_rock, germs.bit_rock);
     let rows = output_rows(model);
+    let run = Run {
+        params,
+        model,
+        rows: &rows,
+        record,
+        cancel,
+        clock,
+    };
     match &model.structure {
         Structure::Modal { omega, rigid, .. } => {
             let (m, c, k) = reduced_matrices(omega, *rigid, model.alpha, model.beta, germs);
@@ -208,16 +216,7 @@ pub fn run_with(
                 &model.obs,
                 dt,
             )?;
-            let solver = BitSolver::new(
-                &sys,
-                &model.obs,
-                law,
-                dt,
-                ip.newton_tolerance,
-                ip.newton_max_iterations,
-            );
-            let s0 = start(model, &sys, &law);
-            let spectral = match form {
+            let spectral = |s0: &Start| match form {
                 StepForm::Auto => SpectralStepper::new(
                     &sys,
                     &rows,
@@ -232,26 +231,7 @@ pub fn run_with(
                 .ok(),
                 StepForm::Dense => None,
             };
-            match spectral {
-                Some(mut st) => integrate(
-                    params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
-                ),
-                None => {
-                    let mut st = NewmarkStepper::new(
-                        &sys,
-                        &rows,
-                        model.speed_offset,
-                        model.omega_top,
-                        dt,
-                        s0.q.clone(),
-                        s0.v.clone(),
-                        s0.a.clone(),
-                    );
-                    integrate(
-                        params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
-                    )
-                }
-            }
+            run.system(&sys, law, spectral)
         }
         Structure::Full { axial, torsional } => {
             if germs.mass.is_some() || germs.damping.is_some() || germs.stiffness.is_some() {
@@ -271,29 +251,61 @@ pub fn run_with(
                 &model.obs,
                 dt,
             )?;
-            let solver = BitSolver::new(
-                &sys,
-                &model.obs,
-                law,
-                dt,
-                ip.newton_tolerance,
-                ip.newton_max_iterations,
-            );
-            let s0 = start(model, &sys, &law);
-            let mut st = NewmarkStepper::new(
-                &sys,
-                &rows,
-                model.speed_offset,
-                model.omega_top,
-                dt,
-                s0.q.clone(),
-                s0.v.clone(),
-                s0.a.clone(),
-            );
-            integrate(
-                params, model, &mut st, &solver, &s0, &rows, record, cancel, clock,
-            )
+            run.system(&sys, law, |_| None)
         }
+    }
+}
+
+/// what a run needs besides its linear system.
+struct Run<'a> {
+    params: &'a Params,
+    model: &'a DynamicModel,
+    rows: &'a OutputRows,
+    record: Record,
+    cancel: Option<&'a AtomicBool>,
+    clock: Instant,
+}
+
+impl Run<'_> {
+    /// integrates with `sys`: by the spectral stepper when `spectral` builds one from the
+    /// start state, by the Newmark step of `sys` otherwise.
+    fn system<L: LinearSystem>(
+        &self,
+        sys: &L,
+        law: BitRock,
+        spectral: impl FnOnce(&Start) -> Option<SpectralStepper>,
+    ) -> Result<Simulation> {
+        let (params, model) = (self.params, self.model);
+        let ip = &params.integration;
+        let dt = ip.time_step;
+        let solver = BitSolver::new(
+            sys,
+            &model.obs,
+            law,
+            dt,
+            ip.newton_tolerance,
+            ip.newton_max_iterations,
+        );
+        let s0 = start(model, sys, &law);
+        let (rows, record, cancel, clock) = (self.rows, self.record, self.cancel, self.clock);
+        if let Some(mut st) = spectral(&s0) {
+            return integrate(
+                params, model, &mut st, &solver, &s0, rows, record, cancel, clock,
+            );
+        }
+        let mut st = NewmarkStepper::new(
+            sys,
+            rows,
+            model.speed_offset,
+            model.omega_top,
+            dt,
+            s0.q.clone(),
+            s0.v.clone(),
+            s0.a.clone(),
+        );
+        integrate(
+            params, model, &mut st, &solver, &s0, rows, record, cancel, clock,
+        )
     }
 }
 

@@ -389,14 +389,13 @@ impl SpectralStepper {
         let chunks = nb / LANES;
         let mut coef = vec![Lanes::default(); chunks];
         let mut state = vec![LaneState::default(); chunks];
+        let (c0, c1) = (to_z(&c0x), to_z(&c1x));
         for k in 0..nb {
             let (ch, l) = (k / LANES, k % LANES);
             let c = &mut coef[ch];
             for i in 0..4 {
                 c.b[i][l] = b[i][k];
             }
-            let c0 = to_z(&c0x);
-            let c1 = to_z(&c1x);
             for comp in 0..2 {
                 c.c0[comp][l] = c0[comp][k];
                 c.c1[comp][l] = c1[comp][k];
