@@ -257,6 +257,7 @@ pub fn run_with(
 }
 
 /// what a run needs besides its linear system.
+#[derive(Clone, Copy)]
 struct Run<'a> {
     params: &'a Params,
     model: &'a DynamicModel,
@@ -287,15 +288,12 @@ impl Run<'_> {
             ip.newton_max_iterations,
         );
         let s0 = start(model, sys, &law);
-        let (rows, record, cancel, clock) = (self.rows, self.record, self.cancel, self.clock);
         if let Some(mut st) = spectral(&s0) {
-            return integrate(
-                params, model, &mut st, &solver, &s0, rows, record, cancel, clock,
-            );
+            return integrate(self, &mut st, &solver, &s0);
         }
         let mut st = NewmarkStepper::new(
             sys,
-            rows,
+            self.rows,
             model.speed_offset,
             model.omega_top,
             dt,
@@ -303,9 +301,7 @@ impl Run<'_> {
             s0.v.clone(),
             s0.a.clone(),
         );
-        integrate(
-            params, model, &mut st, &solver, &s0, rows, record, cancel, clock,
-        )
+        integrate(self, &mut st, &solver, &s0)
     }
 }
 
@@ -369,68 +365,51 @@ fn displacement_norm(model: &DynamicModel, q: &[f64], t: f64) -> f64 {
 }
 
 /// the time loop, compiled for AVX2 when the CPU has it (chosen at run time; AVX-512 measured
-/// no faster here). the arithmetic is the same in both versions (no fused multiply-add, fixed
-/// summation order), so results are bit-identical whatever the instruction set.
-#[allow(clippy::too_many_arguments)]
+/// no faster here). the scalar arithmetic is the same in both versions (no fused multiply-add,
+/// fixed summation order); the spectral block loop uses FMA with AVX2, so results agree across
+/// CPUs to round-off and are bit-identical on one machine.
 fn integrate<S: Stepper>(
-    params: &Params,
-    model: &DynamicModel,
+    run: &Run,
     stepper: &mut S,
     solver: &BitSolver,
     s0: &Start,
-    rows: &OutputRows,
-    record: Record,
-    cancel: Option<&AtomicBool>,
-    clock: Instant,
 ) -> Result<Simulation> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2 (checked just above).
-            return unsafe {
-                integrate_avx2(
-                    params, model, stepper, solver, s0, rows, record, cancel, clock,
-                )
-            };
+            return unsafe { integrate_avx2(run, stepper, solver, s0) };
         }
     }
-    integrate_loop(
-        params, model, stepper, solver, s0, rows, record, cancel, clock,
-    )
+    integrate_loop(run, stepper, solver, s0)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 fn integrate_avx2<S: Stepper>(
-    params: &Params,
-    model: &DynamicModel,
+    run: &Run,
     stepper: &mut S,
     solver: &BitSolver,
     s0: &Start,
-    rows: &OutputRows,
-    record: Record,
-    cancel: Option<&AtomicBool>,
-    clock: Instant,
 ) -> Result<Simulation> {
-    integrate_loop(
-        params, model, stepper, solver, s0, rows, record, cancel, clock,
-    )
+    integrate_loop(run, stepper, solver, s0)
 }
 
-#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn integrate_loop<S: Stepper>(
-    params: &Params,
-    model: &DynamicModel,
+    run: &Run,
     stepper: &mut S,
     solver: &BitSolver,
     s0: &Start,
-    rows: &OutputRows,
-    record: Record,
-    cancel: Option<&AtomicBool>,
-    clock: Instant,
 ) -> Result<Simulation> {
+    let Run {
+        params,
+        model,
+        rows,
+        record,
+        cancel,
+        clock,
+    } = *run;
     let ip = &params.integration;
     let dt = ip.time_step;
     let steps = whole_steps(ip.duration, dt).expect("validated");
