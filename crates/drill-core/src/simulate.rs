@@ -206,29 +206,9 @@ pub fn run_with(
     };
     match &model.structure {
         Structure::Modal { omega, rigid, .. } => {
-            let (m, c, k) = reduced_matrices(omega, *rigid, model.alpha, model.beta, germs);
-            let sys = DenseSystem::new(
-                &m,
-                &c,
-                &k,
-                &model.load,
-                model.obs.top_theta.as_ref(),
-                &model.obs,
-                dt,
-            )?;
+            let sys = dense_system(model, omega, *rigid, germs, dt)?;
             let spectral = |s0: &Start| match form {
-                StepForm::Auto => SpectralStepper::new(
-                    &sys,
-                    &rows,
-                    model.obs.top_theta.as_ref(),
-                    model.speed_offset,
-                    model.omega_top,
-                    dt,
-                    &s0.q,
-                    &s0.v,
-                    &s0.a,
-                )
-                .ok(),
+                StepForm::Auto => spectral_stepper(model, &sys, &rows, s0, dt).ok(),
                 StepForm::Dense => None,
             };
             run.system(&sys, law, spectral)
@@ -313,15 +293,37 @@ pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) 
     };
     let dt = params.integration.time_step;
     let law = BitRock::new(&params.bit_rock, germs.bit_rock);
-    let (m, c, k) = reduced_matrices(omega, *rigid, model.alpha, model.beta, germs);
-    let top = model.obs.top_theta.as_ref();
-    let sys = DenseSystem::new(&m, &c, &k, &model.load, top, &model.obs, dt)?;
+    let sys = dense_system(model, omega, *rigid, germs, dt)?;
     let s0 = start(model, &sys, &law);
-    let rows = output_rows(model);
-    Ok(SpectralStepper::new(
-        &sys,
-        &rows,
-        top,
+    Ok(spectral_stepper(model, &sys, &output_rows(model), &s0, dt).is_ok())
+}
+
+/// the step operators of the reduced model with `germs` (Eq. 27-28).
+fn dense_system(
+    model: &DynamicModel,
+    omega: &[f64],
+    rigid: usize,
+    germs: &Germs,
+    dt: f64,
+) -> Result<DenseSystem> {
+    let (m, c, k) = reduced_matrices(omega, rigid, model.alpha, model.beta, germs);
+    let top = model.obs.top_theta.as_ref();
+    DenseSystem::new(&m, &c, &k, &model.load, top, &model.obs, dt)
+}
+
+/// the spectral form of `sys` started from `s0` (an error when its step map is not safely
+/// diagonalisable).
+fn spectral_stepper(
+    model: &DynamicModel,
+    sys: &DenseSystem,
+    rows: &OutputRows,
+    s0: &Start,
+    dt: f64,
+) -> Result<SpectralStepper> {
+    SpectralStepper::new(
+        sys,
+        rows,
+        model.obs.top_theta.as_ref(),
         model.speed_offset,
         model.omega_top,
         dt,
@@ -329,7 +331,6 @@ pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) 
         &s0.v,
         &s0.a,
     )
-    .is_ok())
 }
 
 /// `‖ū - Ω t 1_θ‖²`: the displacement from the prestressed state without the imposed
