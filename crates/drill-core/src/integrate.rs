@@ -532,6 +532,22 @@ impl LinearSystem for TriSystem {
     }
 }
 
+/// the first Newton step of a bit solve from a guess `y_g`, computed from the guess alone:
+/// with `N = I - Δt/2 W ∂f/∂y (y_g)` and `c = y_g - Δt/2 W f(y_g)`, the residual at the guess
+/// is `c - y_lin` and the Newton iterate `y_g - N⁻¹ (c - y_lin) = p + N⁻¹ y_lin`.
+#[derive(Debug, Clone, Copy)]
+pub struct FirstStep {
+    pub guess: [f64; 2],
+    /// `f(y_g)` with its jacobian.
+    pub forces: BitForces,
+    c: [f64; 2],
+    inverse: [[f64; 2]; 2],
+    p: [f64; 2],
+    /// whether `f(y_g)` and `N⁻¹` are finite (otherwise [`BitSolver::solve_from`] takes the
+    /// full solve).
+    usable: bool,
+}
+
 /// the 2 x 2 bit problem of one step.
 #[derive(Debug, Clone)]
 pub struct BitSolver {
@@ -593,6 +609,82 @@ impl BitSolver {
     #[inline(always)]
     fn smaller(a: [f64; 2], b: [f64; 2], s: [f64; 2]) -> bool {
         (a[0].abs() * s[1]).max(a[1].abs() * s[0]) < (b[0].abs() * s[1]).max(b[1].abs() * s[0])
+    }
+
+    /// the first Newton step from `guess`, prepared before `y_lin` is known (see
+    /// [`FirstStep`]).
+    #[inline(always)]
+    pub fn prepare(&self, guess: [f64; 2]) -> FirstStep {
+        let f = self.law.eval(guess[0], guess[1]);
+        let h = &self.hw;
+        let j = &f.jacobian;
+        // N = I - Δt/2 W ∂f/∂y and its inverse.
+        let a00 = 1.0 - (h[0][0] * j[0][0] + h[0][1] * j[1][0]);
+        let a01 = -(h[0][0] * j[0][1] + h[0][1] * j[1][1]);
+        let a10 = -(h[1][0] * j[0][0] + h[1][1] * j[1][0]);
+        let a11 = 1.0 - (h[1][0] * j[0][1] + h[1][1] * j[1][1]);
+        let inv_det = 1.0 / (a00 * a11 - a01 * a10);
+        let inverse = [
+            [a11 * inv_det, -a01 * inv_det],
+            [-a10 * inv_det, a00 * inv_det],
+        ];
+        let c = [
+            guess[0] - (h[0][0] * f.force + h[0][1] * f.torque),
+            guess[1] - (h[1][0] * f.force + h[1][1] * f.torque),
+        ];
+        let p = [
+            guess[0] - (inverse[0][0] * c[0] + inverse[0][1] * c[1]),
+            guess[1] - (inverse[1][0] * c[0] + inverse[1][1] * c[1]),
+        ];
+        let usable = f.force.is_finite()
+            && f.torque.is_finite()
+            && inverse.iter().flatten().all(|x| x.is_finite())
+            && p.iter().all(|x| x.is_finite());
+        FirstStep {
+            guess,
+            forces: f,
+            c,
+            inverse,
+            p,
+            usable,
+        }
+    }
+
+    /// [`BitSolver::solve`] from a prepared first step: the residual at the guess is
+    /// `c - y_lin` and the Newton iterate `p + N⁻¹ y_lin`, so once `y_lin` is known a step
+    /// costs two multiply-adds and one evaluation of the law. when that iterate is not
+    /// accepted (no decrease, or not converged), the full solve runs from the guess.
+    #[inline(always)]
+    pub fn solve_from(
+        &self,
+        y_lin: [f64; 2],
+        first: &FirstStep,
+    ) -> std::result::Result<([f64; 2], BitForces, usize), String> {
+        if first.usable {
+            let s = [SCALE[0] + y_lin[0].abs(), SCALE[1] + y_lin[1].abs()];
+            let r = [first.c[0] - y_lin[0], first.c[1] - y_lin[1]];
+            if self.small(r, s) {
+                return Ok((first.guess, first.forces, 0));
+            }
+            let m = &first.inverse;
+            let yt = [
+                first.p[0] + (m[0][0] * y_lin[0] + m[0][1] * y_lin[1]),
+                first.p[1] + (m[1][0] * y_lin[0] + m[1][1] * y_lin[1]),
+            ];
+            let ft = self.law.forces(yt[0], yt[1]);
+            if ft[0].is_finite() && ft[1].is_finite() {
+                let rt = self.residual(yt, y_lin, ft);
+                if Self::smaller(rt, r, s) && self.small(rt, s) {
+                    let f = BitForces {
+                        force: ft[0],
+                        torque: ft[1],
+                        jacobian: [[f64::NAN; 2]; 2],
+                    };
+                    return Ok((yt, f, 1));
+                }
+            }
+        }
+        self.solve(y_lin, first.guess, first.forces)
     }
 
     /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`, with `f = law(y)` (which the caller

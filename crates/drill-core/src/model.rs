@@ -319,7 +319,6 @@ impl DynamicModel {
     fn reduced(params: &Params, fe: &FeModel, omega_top: f64, u0: f64) -> Result<Self> {
         let m = &params.model;
         let nodes = fe.nodes();
-        let (w_ax, phi_ax) = field_modes(&fe.axial.mass, &fe.axial.tangent(), true)?;
         let free_free = m.basis == Basis::FreeFree;
         let (t_mass, t_tan) = if free_free {
             (fe.torsional.mass.clone(), fe.torsional.tangent())
@@ -329,7 +328,13 @@ impl DynamicModel {
                 fe.torsional.tangent().drop_first(),
             )
         };
-        let (w_t, phi_t) = field_modes(&t_mass, &t_tan, free_free)?;
+        // the two fields' eigenproblems are independent: on two threads of the current rayon
+        // pool when it has them (each one sequential, so the modes do not depend on it).
+        let (axial, torsional) = rayon::join(
+            || field_modes(&fe.axial.mass, &fe.axial.tangent(), true),
+            || field_modes(&t_mass, &t_tan, free_free),
+        );
+        let ((w_ax, phi_ax), (w_t, phi_t)) = (axial?, torsional?);
         let t_off = usize::from(!free_free); // torsional field starts at node t_off
         let t_first = usize::from(free_free);
 

@@ -81,7 +81,11 @@ pub fn run_monte_carlo(
     progress: &AtomicUsize,
     cancel: &AtomicBool,
 ) -> Result<McOutput> {
-    let model = DynamicModel::new(params, rpm, wob)?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(opts.threads.unwrap_or(0))
+        .build()
+        .map_err(|e| DrillError::Numerical(format!("thread pool: {e}")))?;
+    let model = pool.install(|| DynamicModel::new(params, rpm, wob))?;
     let (n, rigid) = match &model.structure {
         Structure::Modal { omega, rigid, .. } => (omega.len(), *rigid),
         Structure::Full { .. } => {
@@ -132,10 +136,6 @@ pub fn run_monte_carlo(
             Err(e) => (Err(e), None),
         }
     };
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(opts.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| DrillError::Numerical(format!("thread pool: {e}")))?;
     let all: Vec<_> = pool.install(|| (0..opts.count).into_par_iter().map(one).collect());
     if cancel.load(Ordering::Relaxed) {
         return Err(DrillError::Cancelled);

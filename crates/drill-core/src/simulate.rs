@@ -432,8 +432,10 @@ fn integrate_loop<S: Stepper>(
 
     let mut y = s0.y;
     let mut f = [s0.forces[0], s0.forces[1]];
-    let mut y_prev = y;
-    let mut y_pp = y;
+    // `y_{n-1}, .., y_{n-4}` at the start of step `n`, and the first Newton step of step `n`
+    // from its guess.
+    let mut past = [y; 4];
+    let mut first = solver.prepare(y);
     let out0 = [
         rows.bit_u.dot(&s0.q),
         rows.strain.dot(&s0.q),
@@ -500,25 +502,26 @@ fn integrate_loop<S: Stepper>(
         let observe_next =
             (next >= i0 && next <= i1) || (phase + 1 == every && record == Record::All);
         let y_lin = stepper.predict(t, observe_next);
-        // guess: the bit velocities extrapolated linearly in time (an O(Δt²) guess, so one
-        // Newton iteration usually converges). it does not depend on this step's linear part,
-        // so the law and its jacobian there are evaluated while that part is computed.
-        let guess = [
-            3.0 * (y[0] - y_prev[0]) + y_pp[0],
-            3.0 * (y[1] - y_prev[1]) + y_pp[1],
-        ];
-        let f_guess = solver.law.eval(guess[0], guess[1]);
+        // Newton starts from a guess made one step ahead: the cubic through
+        // `y_{n-1}, .., y_{n-4}` extrapolated to `t_{n+1}` (an O(Δt⁴) guess, so one iteration
+        // converges in almost every step). it does not depend on this step's solve, so the law,
+        // its jacobian and the Newton matrix there are computed while this step runs, and once
+        // `y_lin` is known a step costs one evaluation of the law.
+        let this = first;
+        let next_guess = std::array::from_fn(|k| {
+            10.0 * past[0][k] - 20.0 * past[1][k] + 15.0 * past[2][k] - 4.0 * past[3][k]
+        });
+        first = solver.prepare(next_guess);
         let (yn, fnew, it) =
             solver
-                .solve(y_lin, guess, f_guess)
+                .solve_from(y_lin, &this)
                 .map_err(|message| DrillError::NonConvergence {
                     step,
                     time: t,
                     message,
                 })?;
         iters_max = iters_max.max(it);
-        y_pp = y_prev;
-        y_prev = y;
+        past = [yn, past[0], past[1], past[2]];
         y = yn;
         f = [fnew.force, fnew.torque];
         let checkpoint = phase == 0;
