@@ -61,9 +61,16 @@ fn monte_carlo(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.throughput(Throughput::Elements(count as u64));
     let p = Params::default();
-    for threads in [1usize, 2] {
-        let opts = McOptions::new(0, count, 2010, Some(threads));
-        g.bench_function(format!("{threads}_threads"), |b| {
+    // the baseline in the same run: realizations one by one instead of in batches of four.
+    for (threads, batch) in [(1usize, true), (2, true), (1, false), (2, false)] {
+        let mut opts = McOptions::new(0, count, 2010, Some(threads));
+        opts.batch = batch;
+        let name = if batch {
+            format!("{threads}_threads")
+        } else {
+            format!("{threads}_threads_one_by_one")
+        };
+        g.bench_function(name, |b| {
             b.iter(|| {
                 run_monte_carlo(
                     &p,

@@ -3,14 +3,16 @@
 
 use crate::params::BitRockParams;
 
+use crate::lanes::Real;
+
 /// axial force `f` (N) and torque `t` (N m) on the bit with their jacobian
-/// `∂(f, t) / ∂(u̇, ω)`.
+/// `∂(f, t) / ∂(u̇, ω)` (of one realization, or of a batch lane by lane: [`Real`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BitForces {
-    pub force: f64,
-    pub torque: f64,
+pub struct BitForces<R = f64> {
+    pub force: R,
+    pub torque: R,
     /// `[[∂f/∂u̇, ∂f/∂ω], [∂t/∂u̇, ∂t/∂ω]]`.
-    pub jacobian: [[f64; 2]; 2],
+    pub jacobian: [[R; 2]; 2],
 }
 
 /// floors of the random law's `A_b` (SPEC 4): `u̇` (m/s) and `ω` (rad/s).
@@ -52,25 +54,32 @@ impl BitRock {
     /// `Z²/ω = ω / (ω² + e²)`.
     #[inline(always)]
     pub fn mean(&self, ud: f64, w: f64) -> BitForces {
+        self.mean_of(ud, w)
+    }
+
+    /// [`BitRock::mean`] lane by lane.
+    #[inline(always)]
+    pub fn mean_of<R: Real>(&self, ud: R, w: R) -> BitForces<R> {
+        let c = R::splat;
         // two divisions and one square root, independent of each other.
         let w2 = w * w;
-        let r2 = w2 + self.e2;
-        let inv_r2 = 1.0 / r2;
-        let inv_w = 1.0 / w;
+        let r2 = w2 + c(self.e2);
+        let inv_r2 = c(1.0) / r2;
+        let inv_w = c(1.0) / w;
         let r = r2.sqrt();
         let inv_r = r * inv_r2;
         let inv_w2 = inv_w * inv_w;
-        let [inv_a2, a1_a2, a3_a2] = self.k;
-        let inv_z2 = 1.0 + self.e2 * inv_w2;
+        let [inv_a2, a1_a2, a3_a2] = [c(self.k[0]), c(self.k[1]), c(self.k[2])];
+        let (e2, a4, a5) = (c(self.e2), c(self.a4), c(self.a5));
+        let inv_z2 = c(1.0) + e2 * inv_w2;
         let force = a3_a2 * r - (ud * inv_a2) * inv_z2 - a1_a2;
         let df_dud = -inv_z2 * inv_a2;
-        let df_dw = 2.0 * (ud * inv_a2) * self.e2 * inv_w2 * inv_w + a3_a2 * w * inv_r;
+        let df_dw = c(2.0) * (ud * inv_a2) * e2 * inv_w2 * inv_w + a3_a2 * w * inv_r;
         let h = w * inv_r2;
         let z = w * inv_r;
-        let torque = -self.a4 * ud * h - self.a5 * z;
-        let dt_dud = -self.a4 * h;
-        let dt_dw =
-            -self.a4 * ud * (self.e2 - w2) * inv_r2 * inv_r2 - self.a5 * self.e2 * inv_r2 * inv_r;
+        let torque = -a4 * ud * h - a5 * z;
+        let dt_dud = -a4 * h;
+        let dt_dw = -a4 * ud * (e2 - w2) * inv_r2 * inv_r2 - a5 * e2 * inv_r2 * inv_r;
         BitForces {
             force,
             torque,
@@ -91,46 +100,46 @@ impl BitRock {
     /// `s_2 = sqrt(max(-t,0) / max(ω, 1e-2))`.
     #[inline(always)]
     pub fn eval(&self, ud: f64, w: f64) -> BitForces {
-        let m = self.mean(ud, w);
-        let Some(g) = self.germ else { return m };
+        self.eval_of(ud, w, self.germ)
+    }
+
+    /// [`BitRock::eval`] lane by lane, each lane with its germ (`None`: the mean law in
+    /// every lane).
+    #[inline(always)]
+    pub fn eval_of<R: Real>(&self, ud: R, w: R, germ: Option<[[R; 2]; 2]>) -> BitForces<R> {
+        let m = self.mean_of(ud, w);
+        let Some(g) = germ else { return m };
+        let c = R::splat;
+        let (zero, one) = (c(0.0), c(1.0));
         let [[f_u, f_w], [t_u, t_w]] = m.jacobian;
-        // A_1 = max(-f, 0) / max(u̇, ε_u) and its gradient.
-        let (n1, dn1) = if -m.force > 0.0 {
-            (-m.force, [-f_u, -f_w])
-        } else {
-            (0.0, [0.0, 0.0])
-        };
-        let (d1, dd1) = if ud > MIN_PENETRATION_RATE {
-            (ud, [1.0, 0.0])
-        } else {
-            (MIN_PENETRATION_RATE, [0.0, 0.0])
-        };
-        let (n2, dn2) = if -m.torque > 0.0 {
-            (-m.torque, [-t_u, -t_w])
-        } else {
-            (0.0, [0.0, 0.0])
-        };
-        let (d2, dd2) = if w > MIN_BIT_SPEED {
-            (w, [0.0, 1.0])
-        } else {
-            (MIN_BIT_SPEED, [0.0, 0.0])
-        };
+        // A_1 = max(-f, 0) / max(u̇, ε_u) and its gradient (lane selects, no branches).
+        let nf = -m.force;
+        let n1 = nf.if_gt(zero, nf, zero);
+        let dn1 = [nf.if_gt(zero, -f_u, zero), nf.if_gt(zero, -f_w, zero)];
+        let eu = c(MIN_PENETRATION_RATE);
+        let d1 = ud.if_gt(eu, ud, eu);
+        let dd1 = [ud.if_gt(eu, one, zero), zero];
+        let nt = -m.torque;
+        let n2 = nt.if_gt(zero, nt, zero);
+        let dn2 = [nt.if_gt(zero, -t_u, zero), nt.if_gt(zero, -t_w, zero)];
+        let ew = c(MIN_BIT_SPEED);
+        let d2 = w.if_gt(ew, w, ew);
+        let dd2 = [zero, w.if_gt(ew, one, zero)];
         // one division: 1/(d_1 d_2) gives both reciprocals.
-        let inv_d = 1.0 / (d1 * d2);
+        let inv_d = one / (d1 * d2);
         let (inv_d1, inv_d2) = (d2 * inv_d, d1 * inv_d);
         let a1 = n1 * inv_d1;
         let a2 = n2 * inv_d2;
         let s = ((n1 * n2) * inv_d).sqrt();
-        let mut ds = [0.0; 2];
-        if s > 0.0 {
-            let half_inv_s = 0.5 / s;
-            for k in 0..2 {
-                // d(n/d) = (dn - (n/d) dd) / d
-                let da1 = (dn1[k] - a1 * dd1[k]) * inv_d1;
-                let da2 = (dn2[k] - a2 * dd2[k]) * inv_d2;
-                ds[k] = (da1 * a2 + a1 * da2) * half_inv_s;
-            }
-        }
+        // ds, zero where s = 0 (there 1/s is infinite and the lane is replaced).
+        let half_inv_s = c(0.5) / s;
+        let ds_k = |k: usize| {
+            // d(n/d) = (dn - (n/d) dd) / d
+            let da1 = (dn1[k] - a1 * dd1[k]) * inv_d1;
+            let da2 = (dn2[k] - a2 * dd2[k]) * inv_d2;
+            s.if_gt(zero, (da1 * a2 + a1 * da2) * half_inv_s, zero)
+        };
+        let ds = [ds_k(0), ds_k(1)];
         let force = g[0][0] * m.force - (g[0][1] * w) * s;
         let torque = g[1][1] * m.torque - (g[1][0] * ud) * s;
         BitForces {

@@ -9,6 +9,7 @@
 
 use crate::bitrock::{BitForces, BitRock};
 use crate::error::{DrillError, Result};
+use crate::lanes::Real;
 use crate::linalg::{dot, spd_inverse, TriLdl, TriSym};
 use crate::model::{Observations, Row};
 
@@ -47,11 +48,15 @@ pub struct OutputRows {
 /// the linear part of a run as the time loop sees it: one Newmark step, split around the
 /// `2 x 2` bit solve.
 pub trait Stepper {
-    /// starts the step to time `t` (s): the bit velocities `y_lin = P v_{n+1}` of the linear
-    /// part, i.e. without this step's bit forces (`u̇` in m/s, total `ω` in rad/s).
-    /// `observe_next` says whether [`Stepper::outputs`] is needed after the *next* step (a
-    /// stepper may skip that work otherwise, and then gives NaN there).
-    fn predict(&mut self, t: f64, observe_next: bool) -> [f64; 2];
+    /// starts the step to time `t` (s): its linear part, from the state and bit forces of the
+    /// last step. `observe_next` says whether [`Stepper::outputs`] is needed after the step
+    /// that follows this one (a stepper may skip that work otherwise, and then gives NaN
+    /// there).
+    fn advance(&mut self, t: f64, observe_next: bool);
+    /// the bit velocities `y_lin = P v_{n+1}` of the linear part of the step to `t` (after
+    /// [`Stepper::advance`]), i.e. without this step's bit forces (`u̇` in m/s, total `ω` in
+    /// rad/s).
+    fn y_lin(&self, t: f64) -> [f64; 2];
     /// ends the step to `t` with its converged bit force (N) and torque (N m); `q` receives
     /// the generalized displacements `q_{n+1}` when given.
     fn correct(&mut self, t: f64, force: f64, torque: f64, q: Option<&mut [f64]>);
@@ -74,6 +79,7 @@ pub struct NewmarkStepper<'a, L: LinearSystem> {
     /// `[q̃ | ṽ]`
     x: Vec<f64>,
     al: Vec<f64>,
+    y_lin: [f64; 2],
     out: [f64; 3],
 }
 
@@ -101,6 +107,7 @@ impl<'a, L: LinearSystem> NewmarkStepper<'a, L> {
             a,
             x: vec![0.0; 2 * n],
             al: vec![0.0; n],
+            y_lin: [f64::NAN; 2],
             out: [0.0; 3],
         }
     }
@@ -108,7 +115,7 @@ impl<'a, L: LinearSystem> NewmarkStepper<'a, L> {
 
 impl<L: LinearSystem> Stepper for NewmarkStepper<'_, L> {
     #[inline(always)]
-    fn predict(&mut self, t: f64, _observe_next: bool) -> [f64; 2] {
+    fn advance(&mut self, t: f64, _observe_next: bool) {
         let (dt, hdt, qdt) = (self.dt, 0.5 * self.dt, NEWMARK_BETA * self.dt * self.dt);
         let n = self.q.len();
         {
@@ -128,10 +135,15 @@ impl<L: LinearSystem> Stepper for NewmarkStepper<'_, L> {
             .linear_acceleration(&self.x, self.omega_top * t, &mut self.al);
         let vp = &self.x[n..];
         let r = self.rows;
-        [
+        self.y_lin = [
             r.bit_u.dot(vp) + hdt * r.bit_u.dot(&self.al),
             r.bit_theta.dot(vp) + hdt * r.bit_theta.dot(&self.al) + self.speed_offset,
-        ]
+        ];
+    }
+
+    #[inline(always)]
+    fn y_lin(&self, _t: f64) -> [f64; 2] {
+        self.y_lin
     }
 
     #[inline(always)]
@@ -535,17 +547,90 @@ impl LinearSystem for TriSystem {
 /// the first Newton step of a bit solve from a guess `y_g`, computed from the guess alone:
 /// with `N = I - Δt/2 W ∂f/∂y (y_g)` and `c = y_g - Δt/2 W f(y_g)`, the residual at the guess
 /// is `c - y_lin` and the Newton iterate `y_g - N⁻¹ (c - y_lin) = p + N⁻¹ y_lin`.
+/// of one realization, or of a batch lane by lane ([`Real`]).
 #[derive(Debug, Clone, Copy)]
-pub struct FirstStep {
-    pub guess: [f64; 2],
+pub struct FirstStep<R = f64> {
+    pub guess: [R; 2],
     /// `f(y_g)` with its jacobian.
-    pub forces: BitForces,
-    c: [f64; 2],
-    inverse: [[f64; 2]; 2],
-    p: [f64; 2],
-    /// whether `f(y_g)` and `N⁻¹` are finite (otherwise [`BitSolver::solve_from`] takes the
-    /// full solve).
-    usable: bool,
+    pub forces: BitForces<R>,
+    c: [R; 2],
+    inverse: [[R; 2]; 2],
+    p: [R; 2],
+}
+
+/// the Newton iterate of a [`FirstStep`] once `y_lin` is known: the residual `r` at the
+/// guess, the iterate `y_t`, the forces `f(y_t)` and the residual `r_t` there.
+#[derive(Debug, Clone, Copy)]
+pub struct Trial<R = f64> {
+    r: [R; 2],
+    yt: [R; 2],
+    ft: [R; 2],
+    rt: [R; 2],
+}
+
+/// [`BitSolver::prepare`] for the law `law` with `germ`, and `hw = Δt/2 W`, lane by lane.
+#[inline(always)]
+pub fn prepare_of<R: Real>(
+    law: &BitRock,
+    germ: Option<[[R; 2]; 2]>,
+    hw: &[[R; 2]; 2],
+    guess: [R; 2],
+) -> FirstStep<R> {
+    let one = R::splat(1.0);
+    let f = law.eval_of(guess[0], guess[1], germ);
+    let h = hw;
+    let j = &f.jacobian;
+    // N = I - Δt/2 W ∂f/∂y and its inverse.
+    let a00 = one - (h[0][0] * j[0][0] + h[0][1] * j[1][0]);
+    let a01 = -(h[0][0] * j[0][1] + h[0][1] * j[1][1]);
+    let a10 = -(h[1][0] * j[0][0] + h[1][1] * j[1][0]);
+    let a11 = one - (h[1][0] * j[0][1] + h[1][1] * j[1][1]);
+    let inv_det = one / (a00 * a11 - a01 * a10);
+    let inverse = [
+        [a11 * inv_det, -a01 * inv_det],
+        [-a10 * inv_det, a00 * inv_det],
+    ];
+    let c = [
+        guess[0] - (h[0][0] * f.force + h[0][1] * f.torque),
+        guess[1] - (h[1][0] * f.force + h[1][1] * f.torque),
+    ];
+    let p = [
+        guess[0] - (inverse[0][0] * c[0] + inverse[0][1] * c[1]),
+        guess[1] - (inverse[1][0] * c[0] + inverse[1][1] * c[1]),
+    ];
+    FirstStep {
+        guess,
+        forces: f,
+        c,
+        inverse,
+        p,
+    }
+}
+
+/// the [`Trial`] of `first` at `y_lin`, lane by lane: two multiply-adds and one evaluation
+/// of the law (forces only).
+#[inline(always)]
+pub fn trial_of<R: Real>(
+    law: &BitRock,
+    germ: Option<[[R; 2]; 2]>,
+    hw: &[[R; 2]; 2],
+    y_lin: [R; 2],
+    first: &FirstStep<R>,
+) -> Trial<R> {
+    let r = [first.c[0] - y_lin[0], first.c[1] - y_lin[1]];
+    let m = &first.inverse;
+    let yt = [
+        first.p[0] + (m[0][0] * y_lin[0] + m[0][1] * y_lin[1]),
+        first.p[1] + (m[1][0] * y_lin[0] + m[1][1] * y_lin[1]),
+    ];
+    let f = law.eval_of(yt[0], yt[1], germ);
+    let ft = [f.force, f.torque];
+    let h = hw;
+    let rt = [
+        yt[0] - y_lin[0] - h[0][0] * ft[0] - h[0][1] * ft[1],
+        yt[1] - y_lin[1] - h[1][0] * ft[0] - h[1][1] * ft[1],
+    ];
+    Trial { r, yt, ft, rt }
 }
 
 /// the 2 x 2 bit problem of one step.
@@ -615,39 +700,7 @@ impl BitSolver {
     /// [`FirstStep`]).
     #[inline(always)]
     pub fn prepare(&self, guess: [f64; 2]) -> FirstStep {
-        let f = self.law.eval(guess[0], guess[1]);
-        let h = &self.hw;
-        let j = &f.jacobian;
-        // N = I - Δt/2 W ∂f/∂y and its inverse.
-        let a00 = 1.0 - (h[0][0] * j[0][0] + h[0][1] * j[1][0]);
-        let a01 = -(h[0][0] * j[0][1] + h[0][1] * j[1][1]);
-        let a10 = -(h[1][0] * j[0][0] + h[1][1] * j[1][0]);
-        let a11 = 1.0 - (h[1][0] * j[0][1] + h[1][1] * j[1][1]);
-        let inv_det = 1.0 / (a00 * a11 - a01 * a10);
-        let inverse = [
-            [a11 * inv_det, -a01 * inv_det],
-            [-a10 * inv_det, a00 * inv_det],
-        ];
-        let c = [
-            guess[0] - (h[0][0] * f.force + h[0][1] * f.torque),
-            guess[1] - (h[1][0] * f.force + h[1][1] * f.torque),
-        ];
-        let p = [
-            guess[0] - (inverse[0][0] * c[0] + inverse[0][1] * c[1]),
-            guess[1] - (inverse[1][0] * c[0] + inverse[1][1] * c[1]),
-        ];
-        let usable = f.force.is_finite()
-            && f.torque.is_finite()
-            && inverse.iter().flatten().all(|x| x.is_finite())
-            && p.iter().all(|x| x.is_finite());
-        FirstStep {
-            guess,
-            forces: f,
-            c,
-            inverse,
-            p,
-            usable,
-        }
+        prepare_of(&self.law, self.law.germ, &self.hw, guess)
     }
 
     /// [`BitSolver::solve`] from a prepared first step: the residual at the guess is
@@ -660,31 +713,55 @@ impl BitSolver {
         y_lin: [f64; 2],
         first: &FirstStep,
     ) -> std::result::Result<([f64; 2], BitForces, usize), String> {
-        if first.usable {
+        let trial = trial_of(&self.law, self.law.germ, &self.hw, y_lin, first);
+        self.accept(y_lin, first, &trial, 0)
+    }
+
+    /// the end of [`BitSolver::solve_from`] once its trial is computed: the guess when it
+    /// already solves the step, the trial iterate when it decreases the residual below the
+    /// tolerance, the full solve from the guess otherwise. for a batch, lane `l` of `first`
+    /// and `trial` is this solver's realization.
+    #[inline(always)]
+    pub fn accept<R: Real>(
+        &self,
+        y_lin: [f64; 2],
+        first: &FirstStep<R>,
+        trial: &Trial<R>,
+        l: usize,
+    ) -> std::result::Result<([f64; 2], BitForces, usize), String> {
+        let v = |x: [R; 2]| [x[0].lane(l), x[1].lane(l)];
+        let forces = || BitForces {
+            force: first.forces.force.lane(l),
+            torque: first.forces.torque.lane(l),
+            jacobian: [v(first.forces.jacobian[0]), v(first.forces.jacobian[1])],
+        };
+        let finite = |x: [R; 2]| x[0].lane(l).is_finite() && x[1].lane(l).is_finite();
+        let usable = first.forces.force.lane(l).is_finite()
+            && first.forces.torque.lane(l).is_finite()
+            && finite(first.inverse[0])
+            && finite(first.inverse[1])
+            && finite(first.p);
+        if usable {
             let s = [SCALE[0] + y_lin[0].abs(), SCALE[1] + y_lin[1].abs()];
-            let r = [first.c[0] - y_lin[0], first.c[1] - y_lin[1]];
+            let r = v(trial.r);
             if self.small(r, s) {
-                return Ok((first.guess, first.forces, 0));
+                return Ok((v(first.guess), forces(), 0));
             }
-            let m = &first.inverse;
-            let yt = [
-                first.p[0] + (m[0][0] * y_lin[0] + m[0][1] * y_lin[1]),
-                first.p[1] + (m[1][0] * y_lin[0] + m[1][1] * y_lin[1]),
-            ];
-            let ft = self.law.forces(yt[0], yt[1]);
-            if ft[0].is_finite() && ft[1].is_finite() {
-                let rt = self.residual(yt, y_lin, ft);
-                if Self::smaller(rt, r, s) && self.small(rt, s) {
-                    let f = BitForces {
-                        force: ft[0],
-                        torque: ft[1],
-                        jacobian: [[f64::NAN; 2]; 2],
-                    };
-                    return Ok((yt, f, 1));
-                }
+            let (rt, ft) = (v(trial.rt), v(trial.ft));
+            if ft[0].is_finite()
+                && ft[1].is_finite()
+                && Self::smaller(rt, r, s)
+                && self.small(rt, s)
+            {
+                let f = BitForces {
+                    force: ft[0],
+                    torque: ft[1],
+                    jacobian: [[f64::NAN; 2]; 2],
+                };
+                return Ok((v(trial.yt), f, 1));
             }
         }
-        self.solve(y_lin, first.guess, first.forces)
+        self.solve(y_lin, v(first.guess), forces())
     }
 
     /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`, with `f = law(y)` (which the caller

@@ -10,6 +10,7 @@ pub mod error;
 pub mod fem;
 pub mod germ;
 pub mod integrate;
+pub mod lanes;
 pub mod linalg;
 pub mod metrics;
 pub mod model;

@@ -34,7 +34,8 @@ pub struct Metrics {
     pub displacement_norm_integral: f64,
     /// largest number of Newton iterations in one step.
     pub newton_iterations_max: f64,
-    /// wall time of the run (s).
+    /// wall time of the run (s); for a realization integrated in a batch of four
+    /// ([`crate::simulate::run_batch`]), a quarter of the batch's.
     pub wall_time_s: f64,
 }
 

@@ -10,7 +10,7 @@ use crate::germ::{realization_rng, sample_germ};
 use crate::metrics::Metrics;
 use crate::model::{DynamicModel, Structure};
 use crate::params::Params;
-use crate::simulate::{run, Germs, Record};
+use crate::simulate::{run, run_batch, Germs, Record, Simulation, BATCH};
 
 /// one realization's metrics and, when kept, its decimated `(time, bit speed)`.
 type Outcome = (
@@ -28,6 +28,9 @@ pub struct McOptions {
     pub threads: Option<usize>,
     /// keep the decimated bit speed of the first `keep_bit_speed` realizations.
     pub keep_bit_speed: usize,
+    /// integrate realizations four at a time ([`run_batch`]; the results are the same bits
+    /// either way, only the time differs).
+    pub batch: bool,
 }
 
 impl McOptions {
@@ -39,6 +42,7 @@ impl McOptions {
             seed,
             threads,
             keep_bit_speed: 0,
+            batch: true,
         }
     }
 }
@@ -108,35 +112,53 @@ pub fn run_monte_carlo(
             (model.n, 0)
         }
     };
-    let one = |i: usize| -> Outcome {
+    // realizations `first + i` for `i` in `b BATCH .. (b + 1) BATCH`, integrated together
+    // (the same bits as one by one). batches are fixed by the realization index, never by
+    // the thread, and each realization keeps its own stream.
+    let batch = |b: usize| -> Vec<Outcome> {
+        let range = b * BATCH..((b + 1) * BATCH).min(opts.count);
+        let len = range.len();
         if cancel.load(Ordering::Relaxed) {
-            return (Err(DrillError::Cancelled), None);
+            return (0..len)
+                .map(|_| (Err(DrillError::Cancelled), None))
+                .collect();
         }
-        let j = (opts.first + i) as u64;
-        let keep = i < opts.keep_bit_speed;
-        let out = draw_germs(params, n, rigid, opts.seed, j).and_then(|germs| {
-            run(
-                params,
-                &model,
-                &germs,
-                if keep {
-                    Record::BitSpeed
-                } else {
-                    Record::Nothing
-                },
-                Some(cancel),
-            )
-        });
-        progress.fetch_add(1, Ordering::Relaxed);
-        match out {
-            Ok(sim) => {
-                let h = keep.then_some((sim.history.time, sim.history.bit_speed));
-                (Ok(sim.metrics), h)
-            }
-            Err(e) => (Err(e), None),
-        }
+        let keep: Vec<bool> = range.clone().map(|i| i < opts.keep_bit_speed).collect();
+        let records: Vec<Record> = keep
+            .iter()
+            .map(|&k| if k { Record::BitSpeed } else { Record::Nothing })
+            .collect();
+        let drawn: Vec<Result<Germs>> = range
+            .map(|i| draw_germs(params, n, rigid, opts.seed, (opts.first + i) as u64))
+            .collect();
+        let out: Vec<Result<Simulation>> = if opts.batch && drawn.iter().all(|g| g.is_ok()) {
+            let germs: Vec<Germs> = drawn.into_iter().map(|g| g.expect("checked")).collect();
+            run_batch(params, &model, &germs, &records, Some(cancel))
+        } else {
+            drawn
+                .into_iter()
+                .zip(&records)
+                .map(|(g, &r)| g.and_then(|g| run(params, &model, &g, r, Some(cancel))))
+                .collect()
+        };
+        progress.fetch_add(len, Ordering::Relaxed);
+        out.into_iter()
+            .zip(keep)
+            .map(|(o, k)| match o {
+                Ok(sim) => {
+                    let h = k.then_some((sim.history.time, sim.history.bit_speed));
+                    (Ok(sim.metrics), h)
+                }
+                Err(e) => (Err(e), None),
+            })
+            .collect()
     };
-    let all: Vec<_> = pool.install(|| (0..opts.count).into_par_iter().map(one).collect());
+    let batches = opts.count.div_ceil(BATCH);
+    let all: Vec<Outcome> = pool
+        .install(|| (0..batches).into_par_iter().map(batch).collect::<Vec<_>>())
+        .into_iter()
+        .flatten()
+        .collect();
     if cancel.load(Ordering::Relaxed) {
         return Err(DrillError::Cancelled);
     }

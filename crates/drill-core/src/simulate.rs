@@ -4,11 +4,13 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use crate::bitrock::BitRock;
+use crate::bitrock::{BitForces, BitRock};
 use crate::error::{DrillError, Result};
 use crate::integrate::{
-    BitSolver, DenseSystem, LinearSystem, NewmarkStepper, OutputRows, Stepper, TriSystem,
+    prepare_of, trial_of, BitSolver, DenseSystem, LinearSystem, NewmarkStepper, OutputRows,
+    Stepper, TriSystem,
 };
+use crate::lanes::F64x4;
 use crate::metrics::{fatigue, von_mises, Metrics};
 use crate::model::{DynamicModel, Row, Structure};
 use crate::params::{whole_steps, Basis, Params};
@@ -259,14 +261,7 @@ impl Run<'_> {
         let (params, model) = (self.params, self.model);
         let ip = &params.integration;
         let dt = ip.time_step;
-        let solver = BitSolver::new(
-            sys,
-            &model.obs,
-            law,
-            dt,
-            ip.newton_tolerance,
-            ip.newton_max_iterations,
-        );
+        let solver = bit_solver(params, model, sys, law);
         let s0 = start(model, sys, &law);
         if let Some(mut st) = spectral(&s0) {
             return integrate(self, &mut st, &solver, &s0);
@@ -283,6 +278,24 @@ impl Run<'_> {
         );
         integrate(self, &mut st, &solver, &s0)
     }
+}
+
+/// the bit solve of a run of `model` with the linear system `sys` and the law `law`.
+fn bit_solver<L: LinearSystem>(
+    params: &Params,
+    model: &DynamicModel,
+    sys: &L,
+    law: BitRock,
+) -> BitSolver {
+    let ip = &params.integration;
+    BitSolver::new(
+        sys,
+        &model.obs,
+        law,
+        ip.time_step,
+        ip.newton_tolerance,
+        ip.newton_max_iterations,
+    )
 }
 
 /// whether a run of the reduced `model` with `germs` takes the spectral step (rather than
@@ -396,6 +409,287 @@ fn integrate_avx2<S: Stepper>(
     integrate_loop(run, stepper, solver, s0)
 }
 
+/// the step-to-step state of one realization besides its stepper: the bit velocities and
+/// forces, the history of the Newton guesses, and the metrics and histories accumulated on
+/// the way.
+struct Tracker<'a> {
+    params: &'a Params,
+    model: &'a DynamicModel,
+    record: Record,
+    dt: f64,
+    steps: usize,
+    i0: usize,
+    i1: usize,
+    every: usize,
+    /// `[r_0, E, G, K_f]` of the von Mises stress.
+    stress: [f64; 4],
+    /// `step % every` of the current step.
+    phase: usize,
+    y: [f64; 2],
+    f: [f64; 2],
+    /// `y_{n-1}, .., y_{n-4}` at the start of step `n`.
+    past: [[f64; 2]; 4],
+    /// `q_{n+1}` on the steps that need it (see [`Tracker::wants_q`]).
+    q: Vec<f64>,
+    hist: History,
+    sigma: Vec<f64>,
+    wmin: f64,
+    wmax: f64,
+    sum_f: f64,
+    bounce: usize,
+    stick: usize,
+    u_t0: f64,
+    u_t1: f64,
+    norm_prev: Option<f64>,
+    norm_integral: f64,
+    iters_max: usize,
+}
+
+impl<'a> Tracker<'a> {
+    fn new(run: &Run<'a>, s0: &Start) -> Self {
+        let (params, model, rows) = (run.params, run.model, run.rows);
+        let ip = &params.integration;
+        let dt = ip.time_step;
+        let steps = whole_steps(ip.duration, dt).expect("validated");
+        let i0 = whole_steps(ip.window_start, dt).expect("validated");
+        let i1 = whole_steps(ip.window_end, dt)
+            .expect("validated")
+            .min(steps);
+        let s = &params.string;
+        let e_mod = s.young_modulus;
+        let mut tk = Self {
+            params,
+            model,
+            record: run.record,
+            dt,
+            steps,
+            i0,
+            i1,
+            every: ((ip.history_interval / dt).round() as usize).max(1),
+            stress: [
+                0.5 * s.pipe_outer_diameter,
+                e_mod,
+                e_mod / (2.0 * (1.0 + s.poisson_ratio)),
+                params.fatigue.stress_concentration,
+            ],
+            phase: 0,
+            y: s0.y,
+            f: s0.forces,
+            past: [s0.y; 4],
+            q: vec![0.0; s0.q.len()],
+            hist: History::default(),
+            sigma: Vec::with_capacity(i1 - i0 + 1),
+            wmin: f64::INFINITY,
+            wmax: f64::NEG_INFINITY,
+            sum_f: 0.0,
+            bounce: 0,
+            stick: 0,
+            u_t0: 0.0,
+            u_t1: 0.0,
+            norm_prev: None,
+            norm_integral: 0.0,
+            iters_max: 0,
+        };
+        let out0 = [
+            rows.bit_u.dot(&s0.q),
+            rows.strain.dot(&s0.q),
+            rows.twist.dot(&s0.q),
+        ];
+        if tk.record != Record::Nothing {
+            tk.push(0.0, out0);
+        }
+        if i0 == 0 {
+            tk.sample(0, out0);
+        }
+        tk
+    }
+
+    /// the von Mises stress (Pa) of the outputs `[bit_u · q, u' (dynamic), θ']`.
+    #[inline(always)]
+    fn stress(&self, out: [f64; 3]) -> f64 {
+        let [r0, e, g, kf] = self.stress;
+        von_mises(self.model.static_strain + out[1], out[2], r0, e, g, kf)
+    }
+
+    fn push(&mut self, t: f64, out: [f64; 3]) {
+        let (y, f) = (self.y, self.f);
+        let bit_u = self.model.static_bit_displacement + out[0];
+        let sigma = self.stress(out);
+        let h = &mut self.hist;
+        h.time.push(t);
+        h.bit_speed.push(y[1]);
+        if self.record == Record::All {
+            h.bit_displacement.push(bit_u);
+            h.rate_of_penetration.push(y[0]);
+            h.weight_on_bit.push(f[0]);
+            h.torque_on_bit.push(f[1]);
+            h.von_mises_stress.push(sigma);
+        }
+    }
+
+    /// the metrics' samples at step `i` of the window.
+    #[inline(always)]
+    fn sample(&mut self, i: usize, out: [f64; 3]) {
+        let (y, ff) = (self.y, self.f[0]);
+        let sigma = self.stress(out);
+        self.sigma.push(sigma);
+        self.wmin = self.wmin.min(y[1]);
+        self.wmax = self.wmax.max(y[1]);
+        self.sum_f += ff;
+        if y[0] < 0.0 || ff > 0.0 {
+            self.bounce += 1;
+        }
+        if y[1].abs() < 0.1 {
+            self.stick += 1;
+        }
+        if i == self.i0 {
+            self.u_t0 = out[0];
+        }
+        if i == self.i1 {
+            self.u_t1 = out[0];
+        }
+    }
+
+    /// starts `step`; returns whether the stepper's outputs are needed after the next one.
+    #[inline(always)]
+    fn begin(&mut self, step: usize) -> bool {
+        // `phase = step % every`, kept by a counter (no integer division in the loop).
+        self.phase += 1;
+        if self.phase == self.every {
+            self.phase = 0;
+        }
+        let next = step + 1;
+        (next >= self.i0 && next <= self.i1)
+            || (self.phase + 1 == self.every && self.record == Record::All)
+    }
+
+    /// the Newton guess of the step after this one: the cubic through `y_{n-1}, .., y_{n-4}`
+    /// extrapolated to `t_{n+1}` (an O(Δt⁴) guess, so one iteration converges in almost
+    /// every step). it does not depend on this step's solve, so the law, its jacobian and the
+    /// Newton matrix there are computed while this step runs.
+    #[inline(always)]
+    fn next_guess(&self) -> [f64; 2] {
+        let p = &self.past;
+        let cubic = |k: usize| 10.0 * p[0][k] - 20.0 * p[1][k] + 15.0 * p[2][k] - 4.0 * p[3][k];
+        [cubic(0), cubic(1)]
+    }
+
+    /// records the bit solve of this step.
+    #[inline(always)]
+    fn solved(&mut self, y: [f64; 2], f: &BitForces, iterations: usize) {
+        self.iters_max = self.iters_max.max(iterations);
+        self.past = [y, self.past[0], self.past[1], self.past[2]];
+        self.y = y;
+        self.f = [f.force, f.torque];
+    }
+
+    /// whether `step` needs `q_{n+1}` (the displacement norm, on the window's checkpoints).
+    #[inline(always)]
+    fn wants_q(&self, step: usize) -> bool {
+        self.phase == 0 && step >= self.i0 && step <= self.i1
+    }
+
+    /// ends `step` at time `t` with the stepper's outputs (and `q` when [`Tracker::wants_q`]).
+    #[inline(always)]
+    fn end(
+        &mut self,
+        step: usize,
+        t: f64,
+        out: [f64; 3],
+        finite: impl FnOnce() -> bool,
+    ) -> Result<()> {
+        let in_window = step >= self.i0 && step <= self.i1;
+        if in_window {
+            self.sample(step, out);
+        }
+        if self.phase == 0 {
+            if !(self.y[0].is_finite() && self.y[1].is_finite() && finite()) {
+                return Err(DrillError::NonFinite {
+                    step,
+                    time: t,
+                    what: "state".into(),
+                });
+            }
+            if in_window {
+                let nrm = displacement_norm(self.model, &self.q, t);
+                if let Some(p) = self.norm_prev {
+                    self.norm_integral += 0.5 * (p + nrm) * self.every as f64 * self.dt;
+                }
+                self.norm_prev = Some(nrm);
+            }
+            if self.record != Record::Nothing {
+                self.push(t, out);
+            }
+        }
+        Ok(())
+    }
+
+    /// the metrics of the run; `wall_time_s` (s) is the time spent on it.
+    fn finish(self, wall_time_s: f64) -> Result<Simulation> {
+        let (params, model, dt) = (self.params, self.model, self.dt);
+        let span = (self.i1 - self.i0) as f64 * dt;
+        let drilled = self.u_t1 - self.u_t0;
+        let revolutions = model.omega_top * span / (2.0 * std::f64::consts::PI);
+        let fp = &params.fatigue;
+        let sigma = &self.sigma;
+        let (amp, mean, cycles, damage_window) = fatigue(sigma, fp, revolutions);
+        let damage = if drilled > 0.0 {
+            damage_window * fp.reference_penetration / drilled
+        } else {
+            f64::INFINITY
+        };
+        let smax = sigma.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let count = sigma.len() as f64;
+        let metrics = Metrics {
+            rate_of_penetration: drilled / span,
+            stick_slip_factor: (self.wmax - self.wmin) / (self.wmax + self.wmin),
+            von_mises_max: smax,
+            stress_amplitude: amp,
+            stress_mean: mean,
+            fatigue_cycles: cycles,
+            fatigue_damage: damage,
+            bit_speed_min: self.wmin,
+            bit_speed_max: self.wmax,
+            weight_on_bit_mean: -self.sum_f / count,
+            bounce_fraction: self.bounce as f64 / count,
+            stick_fraction: self.stick as f64 / count,
+            drilled_length: drilled,
+            displacement_norm_integral: self.norm_integral,
+            newton_iterations_max: self.iters_max as f64,
+            wall_time_s,
+        };
+        if !(metrics.rate_of_penetration.is_finite() && metrics.von_mises_max.is_finite()) {
+            return Err(DrillError::NonFinite {
+                step: self.steps,
+                time: self.steps as f64 * dt,
+                what: "metrics".into(),
+            });
+        }
+        Ok(Simulation {
+            metrics,
+            history: self.hist,
+        })
+    }
+}
+
+/// the slot of the current step and the other one.
+#[inline(always)]
+fn slots<T>(pair: &mut [T; 2], step: usize) -> (&T, &mut T) {
+    let [a, b] = pair;
+    if step % 2 == 1 {
+        (a, b)
+    } else {
+        (b, a)
+    }
+}
+
+/// whether the run should stop, checked every 1024 steps.
+#[inline(always)]
+fn cancelled(step: usize, cancel: Option<&AtomicBool>) -> bool {
+    step % 1024 == 0 && cancel.is_some_and(|c| c.load(Ordering::Relaxed))
+}
+
+/// the time loop of one realization.
 #[inline(always)]
 fn integrate_loop<S: Stepper>(
     run: &Run,
@@ -403,202 +697,214 @@ fn integrate_loop<S: Stepper>(
     solver: &BitSolver,
     s0: &Start,
 ) -> Result<Simulation> {
-    let Run {
-        params,
-        model,
-        rows,
-        record,
-        cancel,
-        clock,
-    } = *run;
-    let ip = &params.integration;
-    let dt = ip.time_step;
-    let steps = whole_steps(ip.duration, dt).expect("validated");
-    let i0 = whole_steps(ip.window_start, dt).expect("validated");
-    let i1 = whole_steps(ip.window_end, dt)
-        .expect("validated")
-        .min(steps);
-    let every = ((ip.history_interval / dt).round() as usize).max(1);
-    let n = s0.q.len();
-
-    let s = &params.string;
-    let r0 = 0.5 * s.pipe_outer_diameter;
-    let e_mod = s.young_modulus;
-    let g_mod = e_mod / (2.0 * (1.0 + s.poisson_ratio));
-    let kf = params.fatigue.stress_concentration;
-    // out = [bit_u · q, u' (dynamic), θ']
-    let stress =
-        |out: [f64; 3]| von_mises(model.static_strain + out[1], out[2], r0, e_mod, g_mod, kf);
-
-    let mut y = s0.y;
-    let mut f = [s0.forces[0], s0.forces[1]];
-    // `y_{n-1}, .., y_{n-4}` at the start of step `n`, and the first Newton step of step `n`
-    // from its guess.
-    let mut past = [y; 4];
-    let mut first = solver.prepare(y);
-    let out0 = [
-        rows.bit_u.dot(&s0.q),
-        rows.strain.dot(&s0.q),
-        rows.twist.dot(&s0.q),
-    ];
-    let mut q = vec![0.0; n];
-
-    let mut hist = History::default();
-    let push = |h: &mut History, t: f64, out: [f64; 3], y: [f64; 2], f: [f64; 2]| {
-        h.time.push(t);
-        h.bit_speed.push(y[1]);
-        if record == Record::All {
-            h.bit_displacement
-                .push(model.static_bit_displacement + out[0]);
-            h.rate_of_penetration.push(y[0]);
-            h.weight_on_bit.push(f[0]);
-            h.torque_on_bit.push(f[1]);
-            h.von_mises_stress.push(stress(out));
-        }
-    };
-    if record != Record::Nothing {
-        push(&mut hist, 0.0, out0, y, f);
-    }
-
-    let window = i1 - i0 + 1;
-    let mut sigma = Vec::with_capacity(window);
-    let (mut wmin, mut wmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut sum_f, mut bounce, mut stick) = (0.0, 0usize, 0usize);
-    let (mut u_t0, mut u_t1) = (0.0, 0.0);
-    let mut norm_prev: Option<f64> = None;
-    let mut norm_integral = 0.0;
-    let mut iters_max = 0usize;
-    let mut sample = |i: usize, out: [f64; 3], y: [f64; 2], ff: f64, sigma: &mut Vec<f64>| {
-        sigma.push(stress(out));
-        wmin = wmin.min(y[1]);
-        wmax = wmax.max(y[1]);
-        sum_f += ff;
-        if y[0] < 0.0 || ff > 0.0 {
-            bounce += 1;
-        }
-        if y[1].abs() < 0.1 {
-            stick += 1;
-        }
-        if i == i0 {
-            u_t0 = out[0];
-        }
-        if i == i1 {
-            u_t1 = out[0];
-        }
-    };
-    if i0 == 0 {
-        sample(0, out0, y, f[0], &mut sigma);
-    }
-
-    let mut phase = 0usize;
+    let mut tk = Tracker::new(run, s0);
+    let (steps, dt) = (tk.steps, tk.dt);
+    // the first Newton steps of the current step (prepared during the previous one) and of
+    // the next one, alternately in the two slots.
+    let mut firsts = [solver.prepare(s0.y); 2];
     for step in 1..=steps {
         let t = step as f64 * dt;
-        // `phase = step % every`, kept by a counter (no integer division in the loop).
-        phase += 1;
-        if phase == every {
-            phase = 0;
-        }
-        let next = step + 1;
-        let observe_next =
-            (next >= i0 && next <= i1) || (phase + 1 == every && record == Record::All);
-        let y_lin = stepper.predict(t, observe_next);
-        // Newton starts from a guess made one step ahead: the cubic through
-        // `y_{n-1}, .., y_{n-4}` extrapolated to `t_{n+1}` (an O(Δt⁴) guess, so one iteration
-        // converges in almost every step). it does not depend on this step's solve, so the law,
-        // its jacobian and the Newton matrix there are computed while this step runs, and once
-        // `y_lin` is known a step costs one evaluation of the law.
-        let this = first;
-        let next_guess = std::array::from_fn(|k| {
-            10.0 * past[0][k] - 20.0 * past[1][k] + 15.0 * past[2][k] - 4.0 * past[3][k]
-        });
-        first = solver.prepare(next_guess);
-        let (yn, fnew, it) =
+        let observe_next = tk.begin(step);
+        stepper.advance(t, observe_next);
+        let y_lin = stepper.y_lin(t);
+        let (this, next) = slots(&mut firsts, step);
+        *next = solver.prepare(tk.next_guess());
+        let (y, f, it) =
             solver
-                .solve_from(y_lin, &this)
+                .solve_from(y_lin, this)
                 .map_err(|message| DrillError::NonConvergence {
                     step,
                     time: t,
                     message,
                 })?;
-        iters_max = iters_max.max(it);
-        past = [yn, past[0], past[1], past[2]];
-        y = yn;
-        f = [fnew.force, fnew.torque];
-        let checkpoint = phase == 0;
-        let in_window = step >= i0 && step <= i1;
-        let want_q = checkpoint && in_window;
-        stepper.correct(t, f[0], f[1], if want_q { Some(&mut q[..]) } else { None });
-        let out = stepper.outputs();
-        if in_window {
-            sample(step, out, y, f[0], &mut sigma);
+        tk.solved(y, &f, it);
+        let q = tk.wants_q(step).then_some(&mut tk.q[..]);
+        stepper.correct(t, f.force, f.torque, q);
+        tk.end(step, t, stepper.outputs(), || stepper.is_finite())?;
+        if cancelled(step, run.cancel) {
+            return Err(DrillError::Cancelled);
         }
-        if checkpoint {
-            if !(y[0].is_finite() && y[1].is_finite() && stepper.is_finite()) {
-                return Err(DrillError::NonFinite {
+    }
+    tk.finish(run.clock.elapsed().as_secs_f64())
+}
+
+/// realizations integrated together by [`run_batch`]: each step's bit solve runs lane by lane
+/// in vector registers. the law's divisions and square roots make a step one long chain of
+/// dependent operations; four independent chains side by side keep the core busy.
+pub const BATCH: usize = 4;
+
+/// one realization of a batch.
+struct Lane<'a> {
+    run: Run<'a>,
+    stepper: SpectralStepper,
+    solver: BitSolver,
+    s0: Start,
+}
+
+/// integrates the realizations of `model` with each of `germs` (recording `records`), four
+/// at a time in the lanes of one loop when the CPU has AVX2 and every one of them takes the
+/// spectral step; one after the other otherwise. either way each realization gives the same
+/// bits as [`run`] (the lane arithmetic is the scalar arithmetic, lane by lane), and a
+/// realization that fails does not stop the others.
+pub fn run_batch(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &[Germs],
+    records: &[Record],
+    cancel: Option<&AtomicBool>,
+) -> Vec<Result<Simulation>> {
+    assert_eq!(germs.len(), records.len(), "one record per realization");
+    let one_by_one = || {
+        germs
+            .iter()
+            .zip(records)
+            .map(|(g, &r)| run(params, model, g, r, cancel))
+            .collect()
+    };
+    #[cfg(target_arch = "x86_64")]
+    {
+        let uniform_law = germs.iter().all(|g| g.bit_rock.is_some())
+            || germs.iter().all(|g| g.bit_rock.is_none());
+        if germs.len() != BATCH || !uniform_law || !std::arch::is_x86_feature_detected!("avx2") {
+            return one_by_one();
+        }
+        let Structure::Modal { omega, rigid, .. } = &model.structure else {
+            return one_by_one();
+        };
+        let clock = Instant::now();
+        let ip = &params.integration;
+        let dt = ip.time_step;
+        let rows = output_rows(model);
+        let lane = |g: &Germs, record: Record| -> Option<Lane> {
+            let law = BitRock::new(&params.bit_rock, g.bit_rock);
+            let sys = dense_system(model, omega, *rigid, g, dt).ok()?;
+            let s0 = start(model, &sys, &law);
+            let stepper = spectral_stepper(model, &sys, &rows, &s0, dt).ok()?;
+            let solver = bit_solver(params, model, &sys, law);
+            let run = Run {
+                params,
+                model,
+                rows: &rows,
+                record,
+                cancel,
+                clock,
+            };
+            Some(Lane {
+                run,
+                stepper,
+                solver,
+                s0,
+            })
+        };
+        let lanes: Option<Vec<Lane>> = germs
+            .iter()
+            .zip(records)
+            .map(|(g, &r)| lane(g, r))
+            .collect();
+        let Some(lanes) = lanes else {
+            return one_by_one();
+        };
+        let Ok(mut lanes) = <[Lane; BATCH]>::try_from(lanes) else {
+            unreachable!("BATCH lanes")
+        };
+        // SAFETY: the CPU has AVX2 (checked above).
+        unsafe { integrate_batch_avx2(&mut lanes) }.into()
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    one_by_one()
+}
+
+/// the time loop of [`integrate_loop`] for [`BATCH`] realizations: the steppers and the
+/// bookkeeping realization by realization, the first Newton step and its trial lane by lane.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn integrate_batch_avx2(lanes: &mut [Lane; BATCH]) -> [Result<Simulation>; BATCH] {
+    let run = lanes[0].run;
+    let law = lanes[0].solver.law;
+    let pack = F64x4;
+    let germ = law.germ.map(|_| {
+        let g = |i: usize, j: usize| {
+            pack(std::array::from_fn(|l| {
+                lanes[l].solver.law.germ.expect("uniform")[i][j]
+            }))
+        };
+        [[g(0, 0), g(0, 1)], [g(1, 0), g(1, 1)]]
+    });
+    let hw = {
+        let h = |i: usize, j: usize| pack(std::array::from_fn(|l| lanes[l].solver.hw[i][j]));
+        [[h(0, 0), h(0, 1)], [h(1, 0), h(1, 1)]]
+    };
+    let mut tks: [Tracker; BATCH] =
+        std::array::from_fn(|l| Tracker::new(&lanes[l].run, &lanes[l].s0));
+    let guesses = |tks: &[Tracker; BATCH], next: bool| {
+        let (mut g0, mut g1) = ([0.0; BATCH], [0.0; BATCH]);
+        for l in 0..BATCH {
+            let g = if next { tks[l].next_guess() } else { tks[l].y };
+            g0[l] = g[0];
+            g1[l] = g[1];
+        }
+        [F64x4(g0), F64x4(g1)]
+    };
+    let mut firsts = [prepare_of(&law, germ, &hw, guesses(&tks, false)); 2];
+    // `None` while the realization runs.
+    let mut done: [Option<Result<Simulation>>; BATCH] = Default::default();
+    let (steps, dt) = (tks[0].steps, tks[0].dt);
+    // the order of `integrate_loop`, the steppers and the bookkeeping lane by lane.
+    for step in 1..=steps {
+        let t = step as f64 * dt;
+        let (mut y0, mut y1) = ([0.0; BATCH], [0.0; BATCH]);
+        for l in 0..BATCH {
+            if done[l].is_none() {
+                let observe_next = tks[l].begin(step);
+                lanes[l].stepper.advance(t, observe_next);
+                [y0[l], y1[l]] = lanes[l].stepper.y_lin(t);
+            }
+        }
+        let y_lin = [F64x4(y0), F64x4(y1)];
+        let (this, next) = slots(&mut firsts, step);
+        *next = prepare_of(&law, germ, &hw, guesses(&tks, true));
+        let trial = trial_of(&law, germ, &hw, y_lin, this);
+        let mut running = false;
+        for l in 0..BATCH {
+            if done[l].is_some() {
+                continue;
+            }
+            let (lane, tk) = (&mut lanes[l], &mut tks[l]);
+            let ended = match lane.solver.accept([y0[l], y1[l]], this, &trial, l) {
+                Ok((y, f, it)) => {
+                    tk.solved(y, &f, it);
+                    let q = tk.wants_q(step).then_some(&mut tk.q[..]);
+                    lane.stepper.correct(t, f.force, f.torque, q);
+                    let st = &lane.stepper;
+                    tk.end(step, t, st.outputs(), || st.is_finite())
+                }
+                Err(message) => Err(DrillError::NonConvergence {
                     step,
                     time: t,
-                    what: "state".into(),
-                });
-            }
-            if want_q {
-                let nrm = displacement_norm(model, &q, t);
-                if let Some(p) = norm_prev {
-                    norm_integral += 0.5 * (p + nrm) * every as f64 * dt;
-                }
-                norm_prev = Some(nrm);
-            }
-            if record != Record::Nothing {
-                push(&mut hist, t, out, y, f);
+                    message,
+                }),
+            };
+            match ended {
+                Ok(()) => running = true,
+                Err(e) => done[l] = Some(Err(e)),
             }
         }
-        if step % 1024 == 0 {
-            if let Some(c) = cancel {
-                if c.load(Ordering::Relaxed) {
-                    return Err(DrillError::Cancelled);
-                }
+        if !running {
+            break;
+        }
+        if cancelled(step, run.cancel) {
+            for d in done.iter_mut().filter(|d| d.is_none()) {
+                *d = Some(Err(DrillError::Cancelled));
             }
+            break;
         }
     }
-
-    let span = (i1 - i0) as f64 * dt;
-    let drilled = u_t1 - u_t0;
-    let revolutions = model.omega_top * span / (2.0 * std::f64::consts::PI);
-    let fp = &params.fatigue;
-    let (amp, mean, cycles, damage_window) = fatigue(&sigma, fp, revolutions);
-    let damage = if drilled > 0.0 {
-        damage_window * fp.reference_penetration / drilled
-    } else {
-        f64::INFINITY
-    };
-    let smax = sigma.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    let count = sigma.len() as f64;
-    let metrics = Metrics {
-        rate_of_penetration: drilled / span,
-        stick_slip_factor: (wmax - wmin) / (wmax + wmin),
-        von_mises_max: smax,
-        stress_amplitude: amp,
-        stress_mean: mean,
-        fatigue_cycles: cycles,
-        fatigue_damage: damage,
-        bit_speed_min: wmin,
-        bit_speed_max: wmax,
-        weight_on_bit_mean: -sum_f / count,
-        bounce_fraction: bounce as f64 / count,
-        stick_fraction: stick as f64 / count,
-        drilled_length: drilled,
-        displacement_norm_integral: norm_integral,
-        newton_iterations_max: iters_max as f64,
-        wall_time_s: clock.elapsed().as_secs_f64(),
-    };
-    if !(metrics.rate_of_penetration.is_finite() && metrics.von_mises_max.is_finite()) {
-        return Err(DrillError::NonFinite {
-            step: steps,
-            time: steps as f64 * dt,
-            what: "metrics".into(),
-        });
-    }
-    Ok(Simulation {
-        metrics,
-        history: hist,
+    // each realization's share of the batch's time.
+    let wall = run.clock.elapsed().as_secs_f64() / BATCH as f64;
+    let mut tks = tks.map(Some);
+    std::array::from_fn(|l| {
+        done[l]
+            .take()
+            .unwrap_or_else(|| tks[l].take().expect("one finish per lane").finish(wall))
     })
 }

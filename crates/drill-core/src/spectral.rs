@@ -83,7 +83,7 @@ pub struct SpectralStepper {
     value: [f64; ROWS],
     acc: [f64; ROWS],
     out: [f64; 3],
-    /// whether `value` holds the displacement forms (see [`Stepper::predict`]).
+    /// whether `value` holds the displacement forms (see [`Stepper::advance`]).
     observed: bool,
     observe_next: bool,
     /// the bit force and torque of the last step (not yet added to `u`).
@@ -439,7 +439,7 @@ impl SpectralStepper {
     /// `u = B z + c_0 + c_1 t` (the next predictor without this step's bit forces) and the
     /// first `R` forms on `u`: one pass over the blocks per step.
     #[inline(always)]
-    fn advance<const R: usize>(&mut self, t: f64) {
+    fn advance_blocks<const R: usize>(&mut self, t: f64) {
         #[cfg(target_arch = "x86_64")]
         match self.isa {
             Isa::Avx2 => {
@@ -560,20 +560,23 @@ unsafe fn advance_avx2<const R: usize>(
 
 impl Stepper for SpectralStepper {
     #[inline(always)]
-    fn predict(&mut self, t: f64, observe_next: bool) -> [f64; 2] {
-        let y = [
-            self.value[0] + self.constant[0] + self.slope[0] * t,
-            self.value[1] + self.constant[1] + self.slope[1] * t,
-        ];
+    fn advance(&mut self, t: f64, observe_next: bool) {
         // u = B z + c_0 + c_1 t (the next predictor without this step's bit forces) and the
-        // forms on it: independent of the bit solve that follows, so the two overlap.
+        // forms on it: only needed at the end of this step's bit solve, so the two overlap.
         self.observe_next = observe_next;
         if observe_next {
-            self.advance::<ROWS>(t);
+            self.advance_blocks::<ROWS>(t);
         } else {
-            self.advance::<2>(t);
+            self.advance_blocks::<2>(t);
         }
-        y
+    }
+
+    #[inline(always)]
+    fn y_lin(&self, t: f64) -> [f64; 2] {
+        [
+            self.value[0] + self.constant[0] + self.slope[0] * t,
+            self.value[1] + self.constant[1] + self.slope[1] * t,
+        ]
     }
 
     #[inline(always)]

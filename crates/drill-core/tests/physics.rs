@@ -286,10 +286,46 @@ fn monte_carlo_is_reproducible_and_thread_independent() {
 
 #[test]
 fn zero_dispersions_reproduce_the_deterministic_run_exactly() {
+    // five realizations: a batch of four and one alone.
     let p = short(Params::default()).deterministic();
     let det = simulate(&p, 100.0, 100e3, Record::Nothing).unwrap().metrics;
-    for m in mc(&p, 7, 2, 3) {
+    for m in mc(&p, 7, 2, 5) {
         assert_eq!(strip(m), strip(det));
+    }
+}
+
+#[test]
+fn batches_give_the_bits_of_single_runs() {
+    // all germs random, and the random law alone (mean matrices); two kept bit-speed
+    // histories; nine realizations (two batches and one alone, on two threads).
+    let all = short(Params::default());
+    let mut law_only = all.clone();
+    law_only.uncertainty.mass = 0.0;
+    law_only.uncertainty.damping = 0.0;
+    law_only.uncertainty.stiffness = 0.0;
+    for p in [all, law_only] {
+        let run = |batch: bool| {
+            let mut opts = McOptions::new(0, 9, 11, Some(2));
+            opts.keep_bit_speed = 2;
+            opts.batch = batch;
+            run_monte_carlo(
+                &p,
+                100.0,
+                100e3,
+                &opts,
+                &AtomicUsize::new(0),
+                &AtomicBool::new(false),
+            )
+            .unwrap()
+        };
+        let (batched, single) = (run(true), run(false));
+        for (i, (b, s)) in batched.results.iter().zip(&single.results).enumerate() {
+            let (b, s) = (b.as_ref().unwrap(), s.as_ref().unwrap());
+            assert_eq!(strip(*b), strip(*s), "realization {i}");
+        }
+        assert_eq!(batched.time, single.time);
+        assert_eq!(batched.bit_speed, single.bit_speed);
+        assert_eq!(batched.bit_speed.len(), 2);
     }
 }
 

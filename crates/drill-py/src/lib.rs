@@ -127,11 +127,8 @@ fn monte_carlo<'py>(
         ));
     }
     let opts = drill_core::McOptions {
-        first,
-        count,
-        seed,
-        threads,
         keep_bit_speed,
+        ..drill_core::McOptions::new(first, count, seed, threads)
     };
     let done = AtomicUsize::new(0);
     let cancel = AtomicBool::new(false);
