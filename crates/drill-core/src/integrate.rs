@@ -546,8 +546,8 @@ impl LinearSystem for TriSystem {
 
 /// the first Newton step of a bit solve from a guess `y_g`, computed from the guess alone:
 /// with `N = I - Δt/2 W ∂f/∂y (y_g)` and `c = y_g - Δt/2 W f(y_g)`, the residual at the guess
-/// is `c - y_lin` and the Newton iterate `y_g - N⁻¹ (c - y_lin) = p + N⁻¹ y_lin`.
-/// of one realization, or of a batch lane by lane ([`Real`]).
+/// is `c - y_lin` and the Newton iterate `y_g - N⁻¹ (c - y_lin) = p + N⁻¹ y_lin`; for one
+/// realization, or for a batch lane by lane ([`Real`]).
 #[derive(Debug, Clone, Copy)]
 pub struct FirstStep<R = f64> {
     pub guess: [R; 2],
@@ -625,12 +625,18 @@ pub fn trial_of<R: Real>(
     ];
     let f = law.eval_of(yt[0], yt[1], germ);
     let ft = [f.force, f.torque];
-    let h = hw;
-    let rt = [
-        yt[0] - y_lin[0] - h[0][0] * ft[0] - h[0][1] * ft[1],
-        yt[1] - y_lin[1] - h[1][0] * ft[0] - h[1][1] * ft[1],
-    ];
+    let rt = residual_of(hw, yt, y_lin, ft);
     Trial { r, yt, ft, rt }
+}
+
+/// the residual `y - y_lin - Δt/2 W f` of the bit solve, lane by lane.
+#[inline(always)]
+fn residual_of<R: Real>(hw: &[[R; 2]; 2], y: [R; 2], y_lin: [R; 2], f: [R; 2]) -> [R; 2] {
+    let h = hw;
+    [
+        y[0] - y_lin[0] - h[0][0] * f[0] - h[0][1] * f[1],
+        y[1] - y_lin[1] - h[1][0] * f[0] - h[1][1] * f[1],
+    ]
 }
 
 /// the 2 x 2 bit problem of one step.
@@ -676,11 +682,7 @@ impl BitSolver {
 
     #[inline(always)]
     fn residual(&self, y: [f64; 2], y_lin: [f64; 2], f: [f64; 2]) -> [f64; 2] {
-        let h = &self.hw;
-        [
-            y[0] - y_lin[0] - h[0][0] * f[0] - h[0][1] * f[1],
-            y[1] - y_lin[1] - h[1][0] * f[0] - h[1][1] * f[1],
-        ]
+        residual_of(&self.hw, y, y_lin, f)
     }
 
     /// whether `|r_k| ≤ tol s_k` for both components (`s_k = scale_k + |y_lin,k|`).

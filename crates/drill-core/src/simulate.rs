@@ -775,22 +775,22 @@ pub fn run_batch(
         let ip = &params.integration;
         let dt = ip.time_step;
         let rows = output_rows(model);
+        let base = Run {
+            params,
+            model,
+            rows: &rows,
+            record: Record::Nothing,
+            cancel,
+            clock,
+        };
         let lane = |g: &Germs, record: Record| -> Option<Lane> {
             let law = BitRock::new(&params.bit_rock, g.bit_rock);
             let sys = dense_system(model, omega, *rigid, g, dt).ok()?;
             let s0 = start(model, &sys, &law);
             let stepper = spectral_stepper(model, &sys, &rows, &s0, dt).ok()?;
             let solver = bit_solver(params, model, &sys, law);
-            let run = Run {
-                params,
-                model,
-                rows: &rows,
-                record,
-                cancel,
-                clock,
-            };
             Some(Lane {
-                run,
+                run: Run { record, ..base },
                 stepper,
                 solver,
                 s0,
