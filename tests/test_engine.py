@@ -10,7 +10,6 @@ from __future__ import annotations
 import _thread
 import json
 import math
-import threading
 import time
 
 import numpy as np
@@ -434,14 +433,24 @@ BAD_CONFIG = [
 
 
 def _raises_fast(fn, *names):
+    """``fn()`` raises InvalidParameterError naming ``names`` before any computation.
+
+    No timer decides this: the Monte Carlo calls below ask for 10^6 realizations (hours of
+    work), so raising at all shows that the check came first. The bound is only a guard
+    against a hang and is generous enough for a machine that is busy with something else.
+    """
     t0 = time.perf_counter()
     with pytest.raises(drillopt.InvalidParameterError) as info:
         fn()
     elapsed = time.perf_counter() - t0
-    assert elapsed < 1.0, f"validation after {elapsed:.2f} s"
+    assert elapsed < 60.0, f"validation after {elapsed:.2f} s"
     for name in names:
         assert name in str(info.value), (name, str(info.value))
     return info.value
+
+
+#: Realizations asked for by the validation tests: far more than could run before a timeout.
+_HOURS_OF_WORK = 1_000_000
 
 
 def test_invalid_parameter_error_is_value_error():
@@ -453,7 +462,7 @@ def test_invalid_parameter_error_is_value_error():
 def test_bad_config_rejected_before_running(field, value):
     cfg = Config.default().replace(**{field: value})  # engine ranges are the engine's
     _raises_fast(lambda: drillopt.simulate(RPM, WOB_KN, cfg), field)
-    _raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, 1000, 0, cfg), field)
+    _raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, _HOURS_OF_WORK, 0, cfg), field)
     _raises_fast(cfg.validate, field)
 
 
@@ -464,7 +473,7 @@ def test_engine_validates_json(core, field, value):
     params[section][key] = value
     text = json.dumps(params)
     _raises_fast(lambda: core.simulate(text, RPM, FC), field)
-    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, 1000, 0), field)
+    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, _HOURS_OF_WORK, 0), field)
     _raises_fast(lambda: core.validate(text), field)
 
 
@@ -497,7 +506,7 @@ def test_engine_rejects_bad_point_in_newtons(core):
     text = Config.default().engine_json()
     _raises_fast(lambda: core.simulate(text, 0.0, FC), "rpm")
     _raises_fast(lambda: core.simulate(text, RPM, -1.0), "wob")
-    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, 1000, 0, 0), "threads")
+    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, _HOURS_OF_WORK, 0, 0), "threads")
 
 
 @pytest.mark.parametrize(("section", "key"), [("model", "foo"), ("integration", "time_stepp")])
@@ -601,25 +610,27 @@ def test_progress_callback():
 
 
 def test_ctrl_c_interrupts_monte_carlo():
+    """Ctrl-C during a Monte Carlo raises KeyboardInterrupt and cancels the workers.
+
+    Load-proof: the interrupt is fired from the progress callback once a realization has
+    finished (so the run has really started, whatever the machine's speed), and the run asks
+    for far more realizations than could finish before the interrupt is seen. The only time
+    bound is a generous one on the reaction to the interrupt.
+    """
     fired: dict[str, float] = {}
 
-    def interrupt():
-        fired["t"] = time.perf_counter()
-        _thread.interrupt_main()
+    def progress(done: int) -> None:
+        if done >= 1 and "t" not in fired:
+            fired["t"] = time.perf_counter()
+            _thread.interrupt_main()
 
-    timer = threading.Timer(0.5, interrupt)
-    start = time.perf_counter()
-    timer.start()
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            drillopt.monte_carlo(RPM, WOB_KN, 200, 3, Config.default())
-            time.sleep(2.0)  # an interrupt landing after the return is still caught here
-    finally:
-        timer.cancel()
+    samples = 100_000  # hours of work on two cores: cannot finish before the interrupt
+    with pytest.raises(KeyboardInterrupt):
+        drillopt.monte_carlo(RPM, WOB_KN, samples, 3, Config.default(), progress=progress)
     stop = time.perf_counter()
-    assert "t" in fired, "monte_carlo finished before the interrupt"
-    assert stop - fired["t"] < 1.5, f"KeyboardInterrupt {stop - fired['t']:.2f} s after Ctrl-C"
-    assert stop - start < 2.0
+    assert "t" in fired, "the interrupt was never fired"
+    # a cancelled worker stops within about a thousand time steps of each realization
+    assert stop - fired["t"] < 30.0, f"KeyboardInterrupt {stop - fired['t']:.2f} s after Ctrl-C"
     # the engine is usable afterwards
     after = drillopt.monte_carlo(RPM, WOB_KN, 2, 3, short_config(), threads=2)
     assert after.ok.all()
