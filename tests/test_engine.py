@@ -549,8 +549,9 @@ def test_monte_carlo_structure(mc6):
     assert j["low"] <= j["value"] <= j["high"]
     assert set(s["quantiles"]) == {"stick_slip_factor", "von_mises_max", "fatigue_damage"}
     for key, q in s["quantiles"].items():
-        assert set(q) == {"level", "value", "low", "high"}
+        assert set(q) == {"level", "value", "low", "high", "limit", "status"}
         assert q["level"] == pytest.approx(0.9)
+        assert q["status"] in (0, 1, 2)
         values = mc6.metrics[key]
         assert values.min() <= q["value"] <= values.max()
         assert q["low"] <= q["value"] <= q["high"]

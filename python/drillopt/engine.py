@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from . import _core
+from . import _core, robust
 from .config import Config
 from .units import HISTORY_UNITS, METRIC_UNITS
 
@@ -32,13 +32,6 @@ __all__ = [
 ]
 
 _STRESS_KEYS = ("von_mises_max", "stress_amplitude", "stress_mean")
-#: The constrained quantities of the robust problem (Eq. 48) and their limits in ``[limits]``.
-CONSTRAINTS: dict[str, str] = {
-    "stick_slip_factor": "stick_slip_max",
-    "von_mises_max": "stress_max",
-    "fatigue_damage": "damage_max",
-}
-
 _MAX_WOB_KN = 10_000.0
 
 
@@ -114,8 +107,9 @@ class MonteCarloResult:
     ``metrics``: dict of float arrays (one entry per realization, NaN where it failed);
     ``ok``: bool array; ``failures``: ``(index, seed, message)`` of each failed realization;
     ``summary``: ``J = E[R]`` and the ``1 - risk`` quantiles of the constrained quantities with
-    confidence intervals (see :func:`summarize`); ``bit_speed_time`` / ``bit_speed``: the
-    decimated bit speed (rad/s) of the first ``keep_bit_speed`` realizations (Fig. 12).
+    confidence intervals and their status (see :func:`drillopt.robust.summarize`);
+    ``bit_speed_time`` / ``bit_speed``: the decimated bit speed (rad/s) of the first
+    ``keep_bit_speed`` realizations (Fig. 12).
     """
 
     rpm: float
@@ -130,44 +124,6 @@ class MonteCarloResult:
     bit_speed_time: np.ndarray
     bit_speed: np.ndarray
     config: Config
-
-
-def summarize(
-    metrics: dict[str, np.ndarray], ok: np.ndarray, risk: float, confidence: float
-) -> dict[str, Any]:
-    """``J = E[R]`` with the confidence interval of the mean and the ``1 - risk`` quantiles of
-    the constrained quantities (stick-slip factor, max stress in MPa, damage) with
-    distribution-free order-statistic intervals, over the successful realizations."""
-    from .stats import mean_ci, quantile_ci
-
-    ok = np.asarray(ok, dtype=bool)
-    n_ok = int(ok.sum())
-    out: dict[str, Any] = {
-        "samples": int(ok.size),
-        "failed": int(ok.size - n_ok),
-        "risk": float(risk),
-        "confidence": float(confidence),
-    }
-    nan = float("nan")
-    if n_ok == 0:
-        out["J"] = {"value": nan, "low": nan, "high": nan}
-        out["quantiles"] = {
-            k: {"level": 1.0 - risk, "value": nan, "low": nan, "high": nan} for k in CONSTRAINTS
-        }
-        return out
-    value, low, high = mean_ci(metrics["rate_of_penetration"][ok], confidence)
-    out["J"] = {"value": float(value), "low": float(low), "high": float(high)}
-    quantiles = {}
-    for key in CONSTRAINTS:
-        v, lo, hi = quantile_ci(metrics[key][ok], 1.0 - risk, confidence)
-        quantiles[key] = {
-            "level": 1.0 - risk,
-            "value": float(v),
-            "low": float(lo),
-            "high": float(hi),
-        }
-    out["quantiles"] = quantiles
-    return out
 
 
 def monte_carlo(
@@ -219,7 +175,7 @@ def monte_carlo(
         metrics[k] = metrics[k] * 1e-6
     ok = np.asarray(raw["ok"], dtype=bool)
     failures = [(int(i), int(seed), str(msg)) for i, msg in raw["failed"]]
-    summary = summarize(metrics, ok, cfg.limits.risk, cfg.limits.confidence)
+    summary = robust.summarize(metrics, ok, cfg.limits)
     return MonteCarloResult(
         rpm=rpm_f,
         wob=float(wob),

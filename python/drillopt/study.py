@@ -29,11 +29,27 @@ from typing import Any
 
 import numpy as np
 
-from drillopt import stats
 from drillopt.config import Config
+from drillopt.robust import (  # the one definition of the constraints, re-exported here
+    CONSTRAINT_NAMES,
+    CONSTRAINTS,
+    FEASIBLE,
+    INFEASIBLE,
+    NOT_AVAILABLE,
+    OBJECTIVE,
+    UNDECIDED,
+    classify_constraint,
+    classify_deterministic,
+    classify_point,
+    evaluate_deterministic,
+    summarize,
+)
 
 __all__ = [
     "CONSTRAINTS",
+    "CONSTRAINT_NAMES",
+    "OBJECTIVE",
+    "classify_deterministic",
     "FEASIBLE",
     "INFEASIBLE",
     "NOT_AVAILABLE",
@@ -51,20 +67,6 @@ __all__ = [
 #: Study store format version (study.json ``format_version``).
 FORMAT_VERSION = 1
 
-#: The constrained metrics and the ``limits`` key holding each one's limit.
-CONSTRAINTS: tuple[tuple[str, str], ...] = (
-    ("von_mises_max", "stress_max"),
-    ("fatigue_damage", "damage_max"),
-    ("stick_slip_factor", "stick_slip_max"),
-)
-CONSTRAINT_NAMES: tuple[str, ...] = tuple(c for c, _ in CONSTRAINTS)
-OBJECTIVE = "rate_of_penetration"
-
-#: Status codes stored in study.nc (CF flag_values).
-INFEASIBLE = 0
-FEASIBLE = 1
-UNDECIDED = 2
-NOT_AVAILABLE = -1
 _FLAG_ATTRS = {
     "flag_values": np.array([NOT_AVAILABLE, INFEASIBLE, FEASIBLE, UNDECIDED], dtype=np.int8),
     "flag_meanings": "not_available infeasible feasible undecided",
@@ -84,37 +86,6 @@ _NC_ENGINE = "h5netcdf"
 
 # --------------------------------------------------------------------------------------------
 # feasibility rules (pure functions, unit-tested on synthetic data)
-
-
-def classify_constraint(low: float, high: float, limit: float) -> int:
-    """Status of one chance constraint from the confidence interval ``[low, high]`` of its
-    ``(1 - risk)`` quantile: FEASIBLE if ``high <= limit``, INFEASIBLE if ``low > limit``,
-    UNDECIDED otherwise (the interval straddles the limit, or a bound does not exist).
-    NaN bounds (no data) give UNDECIDED."""
-    if not math.isnan(high) and high <= limit:
-        return FEASIBLE
-    if not math.isnan(low) and low > limit:
-        return INFEASIBLE
-    return UNDECIDED
-
-
-def classify_deterministic(value: float, limit: float) -> int:
-    """Status of a deterministic constraint: FEASIBLE if ``value <= limit`` else INFEASIBLE
-    (NaN, i.e. a failed run, is INFEASIBLE)."""
-    return FEASIBLE if (not math.isnan(value) and value <= limit) else INFEASIBLE
-
-
-def classify_point(statuses: Sequence[int]) -> int:
-    """Combine constraint statuses: INFEASIBLE if any constraint is violated, FEASIBLE if all
-    hold, UNDECIDED otherwise; NOT_AVAILABLE if any status is NOT_AVAILABLE."""
-    statuses = list(statuses)
-    if any(s == NOT_AVAILABLE for s in statuses):
-        return NOT_AVAILABLE
-    if any(s == INFEASIBLE for s in statuses):
-        return INFEASIBLE
-    if all(s == FEASIBLE for s in statuses):
-        return FEASIBLE
-    return UNDECIDED
 
 
 def _status_json(code: int) -> bool | str | None:
@@ -188,33 +159,22 @@ class PointRecord:
 
     def evaluate(self, limits: Any) -> PointRecord:
         """Fill the derived fields from the raw data and ``limits`` (a LimitsConfig)."""
-        lim = {c: float(getattr(limits, k)) for c, k in CONSTRAINTS}
         if self.deterministic is not None:
-            d = self.deterministic
-            self.J_deterministic = float(d.get(OBJECTIVE, math.nan))
-            self.status_deterministic = {
-                c: classify_deterministic(float(d.get(c, math.nan)), lim[c]) for c in lim
-            }
-            self.feasible_deterministic = classify_point(self.status_deterministic.values())
+            det = evaluate_deterministic(self.deterministic, limits)
+            self.J_deterministic = det["J"]
+            self.status_deterministic = det["status"]
+            self.feasible_deterministic = det["feasible"]
         if self.metrics is not None:
-            level = 1.0 - float(limits.risk)
-            conf = float(limits.confidence)
-            good = self.ok.copy()
-            for c in (OBJECTIVE, *CONSTRAINT_NAMES):
-                good &= ~np.isnan(self.metrics[c])
-            r = self.metrics[OBJECTIVE][good]
-            if r.size:
-                self.J_robust, self.J_robust_low, self.J_robust_high = stats.mean_ci(r, conf)
-            self.quantiles = {}
-            for c in CONSTRAINT_NAMES:
-                x = self.metrics[c][good]
-                q = stats.quantile_ci(x, level, conf) if x.size else (math.nan, -math.inf, math.inf)
-                self.quantiles[c] = q
-            self.status_robust = {
-                c: classify_constraint(self.quantiles[c][1], self.quantiles[c][2], lim[c])
-                for c in CONSTRAINT_NAMES
-            }
-            self.feasible_robust = classify_point(self.status_robust.values())
+            s = summarize(self.metrics, self.ok, limits)
+            self.J_robust, self.J_robust_low, self.J_robust_high = (
+                s["J"]["value"],
+                s["J"]["low"],
+                s["J"]["high"],
+            )
+            q = s["quantiles"]
+            self.quantiles = {c: (q[c]["value"], q[c]["low"], q[c]["high"]) for c in q}
+            self.status_robust = {c: q[c]["status"] for c in q}
+            self.feasible_robust = s["feasible"]
         return self
 
     def summary_dict(self) -> dict[str, Any]:
@@ -313,7 +273,7 @@ class StudyResult:
             "deterministic_only": self.deterministic_only,
             "risk": lim.risk,
             "confidence": lim.confidence,
-            "limits": {c: float(getattr(lim, k)) for c, k in CONSTRAINTS},
+            "limits": {c.metric: float(getattr(lim, c.limit_key)) for c in CONSTRAINTS},
             "units": {"rpm": "RPM", "wob": "kN", "J": "m/s", "von_mises_max": "MPa"},
             "deterministic": opt(self.optimum_deterministic, False),
             "robust": None if self.deterministic_only else opt(self.optimum_robust, True),
@@ -552,7 +512,7 @@ def _build_dataset(result: StudyResult):
     )
     dv["limit"] = (
         ("constraint",),
-        np.array([float(getattr(lim, k)) for _, k in CONSTRAINTS]),
+        np.array([float(getattr(lim, c.limit_key)) for c in CONSTRAINTS]),
         {"long_name": "constraint limits (von_mises_max in MPa)"},
     )
     for k in det_keys:
