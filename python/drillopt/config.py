@@ -456,6 +456,9 @@ class StudyConfig(_Section):
     seed: int = 2010
     refine: int = 0
     common_random_numbers: bool = True
+    deterministic_model: Literal["full", "reduced"] = "reduced"
+    escalate: bool = False
+    max_samples: int = 0
 
     def _check(self) -> None:
         for name in ("rpm", "wob"):
@@ -472,6 +475,11 @@ class StudyConfig(_Section):
             )
         if self.refine < 0:
             raise ValueError(f"study.refine = {self.refine} is out of range: allowed >= 0")
+        if self.max_samples != 0 and self.max_samples < self.samples:
+            raise ValueError(
+                f"study.max_samples = {self.max_samples} is out of range: allowed 0 (off) or "
+                f">= study.samples = {self.samples}"
+            )
 
 
 _SECTION_TYPES: dict[str, type[_Section]] = {
@@ -539,7 +547,8 @@ class Config:
                 basis=DEFAULT_BASIS,  # type: ignore[arg-type]
                 axial_modes=DEFAULT_AXIAL_MODES,
                 torsional_modes=DEFAULT_TORSIONAL_MODES,
-            )
+            ),
+            study=StudyConfig(deterministic_model="full", escalate=True, max_samples=800),
         )
 
     @classmethod

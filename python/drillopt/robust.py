@@ -38,7 +38,9 @@ __all__ = [
     "classify_deterministic",
     "classify_point",
     "evaluate_deterministic",
+    "is_decided",
     "limits_of",
+    "sample_schedule",
     "summarize",
 ]
 
@@ -180,3 +182,23 @@ def summarize(
     out["quantiles"] = quantiles
     out["feasible"] = classify_point(q["status"] for q in quantiles.values())
     return out
+
+
+def is_decided(status: int) -> bool:
+    """Whether a point status is a decision (FEASIBLE or INFEASIBLE)."""
+    return status in (FEASIBLE, INFEASIBLE)
+
+
+def sample_schedule(samples: int, max_samples: int = 0) -> list[int]:
+    """The sample sizes of the adaptive rounds: ``samples``, then doubling, up to
+    ``max_samples`` (0: no adaptive round). A point stops at the first size where it is
+    decided; the sizes depend on ``samples`` and ``max_samples`` only, so a point's result is
+    the same whether its realizations were computed now or stored by an earlier run."""
+    if samples < 1:
+        raise ValueError(f"samples must be >= 1, got {samples}")
+    if max_samples and max_samples < samples:
+        raise ValueError(f"max_samples ({max_samples}) must be 0 or >= samples ({samples})")
+    sizes = [int(samples)]
+    while max_samples and sizes[-1] < max_samples:
+        sizes.append(min(2 * sizes[-1], int(max_samples)))
+    return sizes

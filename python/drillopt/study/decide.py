@@ -1,0 +1,224 @@
+"""The decision of each design point of a study, derived from what the store holds.
+
+Everything here is a pure function of the configuration and of the stored results, so a study
+that is resumed, grown or rerun reaches the same decisions as a fresh one with the same
+settings. :class:`Decider` says, for the current data, what each point still needs (the
+``requests``: realizations to compute) and, once nothing is missing, what was decided.
+
+The rule (docs/verification.md, "Three certificates"):
+
+1. every point is **screened** with the configured reduced model and every dispersion, with
+   ``study.samples`` realizations, more in doubling rounds up to ``study.max_samples`` while
+   undecided;
+2. a screening decision is **final** when each constraint's quantile interval clears its limit
+   by more than the reduced model's error there (:func:`fidelity.screening_verdict`);
+3. with ``study.escalate``, a point that is not final and could still be the optimum (its
+   screened ``J`` upper bound reaches the ``J`` lower bound of the best point decided feasible)
+   is **escalated**, the highest ``J`` first, one at a time: the structural dispersions are
+   probed there (the same model with the bit-rock law only, the same germs ``G_b``); if they are
+   negligible the point is decided by the full-order model with the random bit-rock law, else
+   by the basis-doubling ladder's first order that agrees with the next one; the deciding model
+   gets its own doubling rounds while undecided. A point that is not final but cannot be the
+   optimum keeps its screening decision, marked as near a limit.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from drillopt.robust import FEASIBLE, UNDECIDED, is_decided, sample_schedule, summarize
+
+from . import fidelity
+from .models import ladder
+
+__all__ = ["Decider", "PointDecision", "Request"]
+
+#: The screening model's tag, the structural probe's and the full-order model's.
+SCREEN, PROBE, FULL = "reduced", "reduced-bit", "full"
+
+
+@dataclass(frozen=True)
+class Request:
+    """Realizations ``0 .. n`` of ``model`` wanted at ``key``."""
+
+    key: tuple[float, float]
+    model: str
+    n: int
+
+
+@dataclass
+class PointDecision:
+    """What was decided at one point (robust problem)."""
+
+    screen_n: int = 0
+    screen: dict[str, Any] | None = None
+    final: bool = False
+    reason: str = ""
+    escalated: bool = False
+    probe: dict[str, Any] | None = None  # structural_effect(...)
+    probe_n: int = 0
+    ladder: list[dict[str, Any]] = field(default_factory=list)
+    model: str = SCREEN
+    n: int = 0
+    summary: dict[str, Any] | None = None
+    complete: bool = False  # nothing more to compute for this point
+
+
+class Decider:
+    """Derives every point's robust decision from the stored realizations.
+
+    ``available(key, model)`` is the number of realizations ``0 .. n`` stored, ``take(key,
+    model, n)`` returns ``(metrics, ok)`` of the first ``n``, ``errors(key)`` the point's
+    mean-model errors (:func:`fidelity.rom_error`).
+    """
+
+    def __init__(
+        self,
+        config: Any,
+        *,
+        available: Callable[[tuple[float, float], str], int],
+        take: Callable[[tuple[float, float], str, int], tuple[Mapping, Any]],
+        errors: Callable[[tuple[float, float]], Mapping[str, float]],
+        escalate: bool,
+    ):
+        st = config.study
+        self.limits = config.limits
+        self.sizes = sample_schedule(int(st.samples), int(st.max_samples))
+        self.escalate = escalate
+        self.ladder_tags = ladder(config)
+        self._available = available
+        self._take = take
+        self._errors = errors
+        self._cache: dict[tuple[Any, str, int], dict[str, Any]] = {}
+
+    # -- summaries of stored data ----------------------------------------------------------
+
+    def summary(self, key, model: str, n: int) -> dict[str, Any]:
+        """The robust summary of the first ``n`` realizations of ``model`` at ``key``."""
+        k = (key, model, n)
+        if k not in self._cache:
+            metrics, ok = self._take(key, model, n)
+            self._cache[k] = summarize(metrics, ok, self.limits)
+        return self._cache[k]
+
+    def _grow(self, key, model: str, sizes: list[int]) -> tuple[int, dict | None, Request | None]:
+        """The first size of ``sizes`` at which ``model`` is decided at ``key`` (or the last
+        size): ``(n, summary, None)`` when its realizations are stored, ``(n, None, request)``
+        when they must be computed first."""
+        for n in sizes:
+            if self._available(key, model) < n:
+                return n, None, Request(key, model, n)
+            s = self.summary(key, model, n)
+            if is_decided(s["feasible"]) or n == sizes[-1]:
+                return n, s, None
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    # -- the rule --------------------------------------------------------------------------
+
+    def decide(self, keys: list[tuple[float, float]]):
+        """``(decisions, requests)``: each point's current decision, and the realizations
+        still needed (empty when every decision is complete)."""
+        dec: dict[Any, PointDecision] = {k: PointDecision() for k in keys}
+        requests: list[Request] = []
+        # 1. screening at the first size, everywhere
+        for k in keys:
+            n = self.sizes[0]
+            d = dec[k]
+            d.screen_n = n
+            if self._available(k, SCREEN) < n:
+                requests.append(Request(k, SCREEN, n))
+                continue
+            d.screen = self.summary(k, SCREEN, n)
+            d.final, d.reason = fidelity.screening_verdict(d.screen, self._errors(k), self.limits)
+        if requests:
+            return dec, requests
+        # 2. escalation, highest screened J first, while a non-final point could be the optimum
+        escalated: list[Any] = []
+        while True:
+            pending = [r for k in escalated for r in self._escalation(k, dec[k])]
+            if pending:
+                return dec, pending
+            best = self._best_final_j_low(dec)
+            if not self.escalate:
+                break
+            candidates = [
+                k
+                for k in keys
+                if not dec[k].final
+                and not dec[k].escalated
+                and not (dec[k].screen["J"]["high"] < best)
+            ]
+            if not candidates:
+                break
+            k = max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
+            dec[k].escalated = True
+            escalated.append(k)
+        # 3. the points decided by the screening model: its own doubling rounds
+        for k in keys:
+            d = dec[k]
+            if d.escalated:
+                continue
+            n, s, req = self._grow(k, SCREEN, self.sizes)
+            if req is not None:
+                requests.append(req)
+                continue
+            d.screen_n, d.screen = n, s
+            d.final, d.reason = fidelity.screening_verdict(s, self._errors(k), self.limits)
+            d.model, d.n, d.summary, d.complete = SCREEN, n, s, True
+        return dec, requests
+
+    def _best_final_j_low(self, dec: Mapping[Any, PointDecision]) -> float:
+        """The largest J lower bound among the points decided feasible so far: final screening
+        decisions and complete escalated ones."""
+        best = -math.inf
+        for d in dec.values():
+            s = d.summary if (d.escalated and d.complete) else (d.screen if d.final else None)
+            if s is not None and s["feasible"] == FEASIBLE:
+                best = max(best, s["J"]["low"])
+        return best
+
+    def _escalation(self, k, d: PointDecision) -> list[Request]:
+        """Advance the escalation of point ``k``; the requests it still needs."""
+        if d.complete:
+            return []
+        n0 = d.screen_n
+        if d.probe is None:
+            if self._available(k, PROBE) < n0:
+                return [Request(k, PROBE, n0)]
+            d.probe_n = n0
+            d.probe = fidelity.structural_effect(d.screen, self.summary(k, PROBE, n0))
+        if d.probe["negligible"]:
+            model = FULL
+        else:
+            model = self._ladder(k, d, n0)
+            if model is None:
+                return [Request(k, self.ladder_tags[len(d.ladder)], n0)]
+        n, s, req = self._grow(k, model, self.sizes)
+        if req is not None:
+            return [req]
+        d.model, d.n, d.summary, d.complete = model, n, s, True
+        return []
+
+    def _ladder(self, k, d: PointDecision, n0: int) -> str | None:
+        """The first order of the basis-doubling ladder that agrees with the next one (its
+        quantiles and J within each other's CIs), or None while a rung is missing."""
+        prev_tag, prev = SCREEN, d.screen
+        d.ladder = []
+        for tag in self.ladder_tags:
+            if self._available(k, tag) < n0:
+                return None
+            s = self.summary(k, tag, n0)
+            c = fidelity.compare(prev, s)
+            d.ladder.append({"from": prev_tag, "to": tag, **c})
+            if c["within_ci"]:
+                return tag  # the finer of the first two successive orders that agree
+            prev_tag, prev = tag, s
+        return self.ladder_tags[-1] if self.ladder_tags else SCREEN
+
+
+def point_status(d: PointDecision) -> int:
+    """The robust status of a decided point (UNDECIDED while it is incomplete)."""
+    return d.summary["feasible"] if d.summary is not None else UNDECIDED

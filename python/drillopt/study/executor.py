@@ -1,0 +1,396 @@
+"""Running a study's work: deterministic runs and chunks of realizations, on this machine or
+on a Dask cluster (docs/dask.md). The results are the same either way, to the last bit on
+machines that run the same kernel (docs/architecture.md, "Seeds").
+
+The work is two pure functions of their arguments, :func:`det_task` and :func:`mc_task`, that
+return plain picklable data; an executor runs lists of jobs and yields each job's result as
+soon as it is complete, so that the runner can journal it at once.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+import warnings
+from collections.abc import Iterable, Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "DASK_RETRIES",
+    "DEFAULT_CHUNK_SIZE",
+    "DaskExecutor",
+    "DetJob",
+    "LocalExecutor",
+    "McJob",
+    "det_task",
+    "engine_kernel",
+    "mc_task",
+]
+
+#: Default number of realizations of one Dask task.
+DEFAULT_CHUNK_SIZE = 25
+#: Retries of a Dask task that raised (a task whose worker died is rescheduled by Dask anyway).
+DASK_RETRIES = 2
+#: The module with ``simulate`` and ``monte_carlo`` (looked up at call time, so that tests can
+#: substitute a fake engine).
+ENGINE_MODULES: tuple[str, ...] = ("drillopt.api", "drillopt.engine")
+
+_DASK_MISSING = (
+    "running a study on a Dask cluster needs dask.distributed: pip install 'drillopt[dask]'"
+)
+
+
+def _engine():
+    for name in ENGINE_MODULES:
+        mod = sys.modules.get(name)
+        if mod is not None:
+            return mod
+    last: Exception | None = None
+    for name in ENGINE_MODULES:
+        try:
+            return importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name != name:
+                raise
+            last = exc
+    raise ImportError(f"no drillopt engine module ({', '.join(ENGINE_MODULES)})") from last
+
+
+def engine_kernel() -> str:
+    """The kernel of the compiled engine that runs here ("avx2", "portable", ...), or
+    "unknown" when the engine does not say."""
+    try:
+        core = importlib.import_module("drillopt._core")
+    except ImportError:
+        return "unavailable"
+    kernel = getattr(core, "kernel", None)
+    return str(kernel()) if callable(kernel) else "unknown"
+
+
+@dataclass(frozen=True)
+class DetJob:
+    """One deterministic run of model ``model`` (config JSON ``cfg_json``) at ``key``."""
+
+    key: tuple[float, float]
+    model: str
+    cfg_json: str
+
+
+@dataclass(frozen=True)
+class McJob:
+    """Realizations ``first .. first + count`` of model ``model`` at ``key``."""
+
+    key: tuple[float, float]
+    model: str
+    cfg_json: str
+    seed: int
+    first: int
+    count: int
+
+
+def _as_config(cfg_json: str):
+    from drillopt.config import Config
+
+    return Config.from_dict(json.loads(cfg_json))
+
+
+def det_task(cfg_json: str, rpm: float, wob: float) -> dict[str, Any]:
+    """The deterministic run at ``(rpm, wob)`` (RPM, kN): ``{"metrics": {...} | None,
+    "error": str | None, "kernel": str}``; a ConvergenceError or NumericalError is recorded,
+    not raised (a failed run makes the point infeasible, SPEC 6)."""
+    config = _as_config(cfg_json)
+    out: dict[str, Any] = {"metrics": None, "error": None, "kernel": engine_kernel()}
+    try:
+        res = _engine().simulate(rpm=float(rpm), wob=float(wob), config=config)
+        out["metrics"] = {k: float(v) for k, v in res.metrics.items()}
+    except ArithmeticError as exc:  # ConvergenceError / NumericalError
+        out["error"] = f"{type(exc).__name__}: {exc}"
+    return out
+
+
+def mc_task(
+    cfg_json: str,
+    rpm: float,
+    wob: float,
+    seed: int,
+    first: int,
+    count: int,
+    threads: int | None,
+    progress: Any = None,
+) -> dict[str, Any]:
+    """Realizations ``first .. first + count`` at ``(rpm, wob)``: ``{"metrics": {key: array},
+    "ok": bool array, "failures": [(index, seed, message)], "kernel": str}``."""
+    config = _as_config(cfg_json)
+    mc = _engine().monte_carlo(
+        rpm=float(rpm),
+        wob=float(wob),
+        samples=int(count),
+        seed=int(seed),
+        config=config,
+        threads=threads,
+        progress=progress,
+        first=int(first),
+    )
+    return {
+        "metrics": {k: np.asarray(v, dtype=np.float64) for k, v in mc.metrics.items()},
+        "ok": np.asarray(mc.ok, dtype=bool),
+        "failures": [(int(i), int(s), str(m)) for i, s, m in mc.failures],
+        "kernel": engine_kernel(),
+    }
+
+
+def _cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
+
+
+class _Bar:
+    """A tqdm bar (a callable ``(done) -> None``) or nothing."""
+
+    def __init__(self, enabled: bool, total: int, desc: str):
+        self.bar = None
+        if enabled:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="real", leave=False)
+
+    def __call__(self, done: int) -> None:
+        if self.bar is not None:
+            self.bar.update(max(0, int(done) - self.bar.n))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+class LocalExecutor:
+    """This machine: deterministic runs side by side (one per core, the engine releases the
+    GIL), each Monte Carlo job on ``threads`` engine threads (default: all cores)."""
+
+    def __init__(self, threads: int | None = None, show: bool = False):
+        self.threads = threads
+        self.show = show
+
+    def deterministic(self, jobs: Sequence[DetJob]) -> Iterator[tuple[DetJob, dict[str, Any]]]:
+        if not jobs:
+            return
+        workers = max(1, min(len(jobs), self.threads or _cores()))
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(det_task, j.cfg_json, j.key[0], j.key[1]): j for j in jobs}
+            try:
+                for fut in as_completed(futures):
+                    yield futures[fut], fut.result()
+            finally:
+                for fut in futures:
+                    fut.cancel()
+
+    def monte_carlo(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
+        for j in jobs:
+            bar = _Bar(self.show, j.count, f"{j.model} rpm={j.key[0]:g} wob={j.key[1]:g}")
+            try:
+                raw = mc_task(
+                    j.cfg_json, j.key[0], j.key[1], j.seed, j.first, j.count, self.threads,
+                    progress=bar if bar.bar is not None else None,
+                )  # fmt: skip
+            finally:
+                bar.close()
+            yield j, raw
+
+    def close(self) -> None:
+        pass
+
+
+def _import_distributed():
+    """dask.distributed, imported only when a scheduler or client is given."""
+    try:
+        import dask.distributed  # noqa: F401
+        import distributed
+    except ImportError as exc:
+        raise ImportError(f"{_DASK_MISSING} ({exc})", name="distributed") from None
+    return distributed
+
+
+def _worker_threads() -> int:
+    """Engine threads of one task on this Dask worker: its cores / its Dask threads."""
+    try:
+        from distributed import get_worker
+
+        nthreads = int(get_worker().state.nthreads)
+    except Exception:  # not on a worker (e.g. called directly)
+        nthreads = 1
+    return max(1, _cores() // max(1, nthreads))
+
+
+def _dask_det(cfg_json: str, rpm: float, wob: float) -> dict[str, Any]:
+    return det_task(cfg_json, rpm, wob)
+
+
+def _dask_mc(cfg_json, rpm, wob, seed, first, count, threads) -> dict[str, Any]:
+    return mc_task(cfg_json, rpm, wob, seed, first, count, threads or _worker_threads())
+
+
+def _worker_identity() -> tuple[str, str]:
+    from drillopt.study.store import drillopt_version
+
+    return drillopt_version(), engine_kernel()
+
+
+def _merge_chunks(chunks: list[dict[str, Any]]) -> dict[str, Any]:
+    """One result from a job's chunks (each with its ``first``), in realization order."""
+    chunks = sorted(chunks, key=lambda c: c["first"])
+    nxt = chunks[0]["first"]
+    for c in chunks:
+        if c["first"] != nxt:
+            raise RuntimeError(f"inconsistent chunk at {c['first']} (expected {nxt})")
+        nxt += int(c["ok"].size)
+    keys = list(chunks[0]["metrics"])
+    kernels = sorted({c["kernel"] for c in chunks})
+    return {
+        "metrics": {k: np.concatenate([c["metrics"][k] for c in chunks]) for k in keys},
+        "ok": np.concatenate([c["ok"] for c in chunks]),
+        "failures": [f for c in chunks for f in c["failures"]],
+        "kernel": "+".join(kernels),
+    }
+
+
+class DaskExecutor:
+    """A dask.distributed cluster: per job one task (deterministic) or tasks of ``chunk``
+    realizations; earlier jobs have a higher priority, so that they finish first."""
+
+    def __init__(
+        self,
+        *,
+        scheduler: str | None = None,
+        client: Any = None,
+        threads: int | None = None,
+        chunk: int = DEFAULT_CHUNK_SIZE,
+        fingerprint: str = "",
+        version: str = "",
+        show: bool = False,
+    ):
+        self.distributed = _import_distributed()
+        self.own = client is None
+        self.client = client or self.distributed.Client(scheduler, set_as_default=False)
+        self.threads = threads
+        self.chunk = chunk
+        self.fingerprint = fingerprint
+        self.show = show
+        self.notes: list[str] = []
+        try:
+            self._check_workers(version)
+        except BaseException:
+            self.close()
+            raise
+
+    def _check_workers(self, version: str) -> None:
+        """Fail if a worker cannot run drillopt; warn (and note) if one runs another version
+        or another kernel than this machine (its results then agree to round-off only)."""
+        try:
+            found = self.client.run(_worker_identity, on_error="return")
+        except Exception as exc:  # pragma: no cover - scheduler trouble: the tasks report it
+            warnings.warn(f"could not query the Dask workers: {exc}", stacklevel=3)
+            return
+        broken = {w: v for w, v in found.items() if isinstance(v, BaseException)}
+        if broken:
+            w, exc = next(iter(broken.items()))
+            raise RuntimeError(
+                f"Dask worker {w} cannot run drillopt ({type(exc).__name__}: {exc}); install "
+                "the same drillopt (with its compiled engine) in every worker's environment"
+            )
+        here = engine_kernel()
+        other_v = {w: v for w, (v, _) in found.items() if v != version}
+        if other_v:
+            warnings.warn(
+                f"Dask workers run another drillopt version than this one ({version}): "
+                + ", ".join(f"{w}: {v}" for w, v in sorted(other_v.items()))
+                + "; results may differ from a local run",
+                stacklevel=3,
+            )
+        other_k = {w: k for w, (_, k) in found.items() if k != here}
+        if other_k:
+            msg = (
+                f"Dask workers run another engine kernel than this machine ({here}): "
+                + ", ".join(f"{w}: {k}" for w, k in sorted(other_k.items()))
+                + "; their realizations agree with a local run to round-off, not bit for bit "
+                "(docs/dask.md)"
+            )
+            warnings.warn(msg, stacklevel=3)
+            self.notes.append(msg)
+
+    def _key(self, kind: str, job: Any, first: int = 0, count: int = 0) -> str:
+        r, w = (f"{x:.12g}" for x in job.key)
+        key = f"drillopt-{kind}-{self.fingerprint[:16]}-{job.model}-rpm{r}-wob{w}"
+        if kind == "mc":
+            key += f"-{job.seed}-{first}-{count}"
+        return key
+
+    def _run(self, submissions: list[tuple[Any, Any, int]], total: dict[int, int], jobs):
+        """Wait for ``submissions`` ((future, job index, first)); yield each job's chunks
+        once all of them are in."""
+        futures = {f: (n, first) for f, n, first in submissions}
+        parts: dict[int, list[Any]] = {n: [] for n in total}
+        bar = _Bar(self.show, len(futures), f"{len(jobs)} jobs on Dask")
+        done = 0
+        try:
+            for fut in self.distributed.as_completed(list(futures), loop=self.client.loop):
+                n, first = futures.pop(fut)
+                try:
+                    raw = fut.result()  # raises the task's error (after its retries)
+                finally:
+                    fut.release()  # a rerun must compute it again, not get an erred task
+                if first is not None:
+                    raw = dict(raw, first=first)
+                parts[n].append(raw)
+                done += 1
+                bar(done)
+                if len(parts[n]) == total[n]:
+                    yield jobs[n], parts.pop(n)
+        finally:
+            bar.close()
+            if futures:  # interrupted or failed: do not leave the cluster computing
+                self.client.cancel(list(futures))
+
+    def deterministic(self, jobs: Sequence[DetJob]):
+        subs = []
+        for n, j in enumerate(jobs):
+            f = self.client.submit(
+                _dask_det, j.cfg_json, j.key[0], j.key[1], key=self._key("det", j),
+                retries=DASK_RETRIES, priority=len(jobs) - n,
+            )  # fmt: skip
+            subs.append((f, n, None))
+        for job, parts in self._run(subs, dict.fromkeys(range(len(jobs)), 1), list(jobs)):
+            yield job, parts[0]
+
+    def monte_carlo(self, jobs: Sequence[McJob]):
+        subs, total = [], {}
+        for n, j in enumerate(jobs):
+            firsts = list(range(j.first, j.first + j.count, self.chunk))
+            total[n] = len(firsts)
+            for first in firsts:
+                count = min(self.chunk, j.first + j.count - first)
+                f = self.client.submit(
+                    _dask_mc, j.cfg_json, j.key[0], j.key[1], j.seed, first, count, self.threads,
+                    key=self._key("mc", j, first, count), retries=DASK_RETRIES,
+                    priority=len(jobs) - n,
+                )  # fmt: skip
+                subs.append((f, n, first))
+        for job, parts in self._run(subs, total, list(jobs)):
+            yield job, _merge_chunks(parts)
+
+    def close(self) -> None:
+        if self.own:
+            self.client.close()
+
+
+def run_all(executor, det: Iterable[DetJob] = (), mc: Iterable[McJob] = ()):
+    """Every job of ``det`` then of ``mc``, results as they come: ``(job, raw)``."""
+    yield from executor.deterministic(list(det))
+    yield from executor.monte_carlo(list(mc))
