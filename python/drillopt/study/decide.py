@@ -34,10 +34,14 @@ from drillopt.robust import FEASIBLE, UNDECIDED, is_decided, sample_schedule, su
 from . import fidelity
 from .models import ladder
 
-__all__ = ["Decider", "PointDecision", "Request"]
+__all__ = ["Decider", "PointDecision", "Request", "Strategy"]
 
 #: The screening model's tag, the structural probe's and the full-order model's.
 SCREEN, PROBE, FULL = "reduced", "reduced-bit", "full"
+
+
+#: Chooses the next point to escalate from the current decisions (None: no more).
+Strategy = Callable[[Mapping[Any, "PointDecision"], list[Any]], Any]
 
 
 @dataclass(frozen=True)
@@ -118,9 +122,10 @@ class Decider:
 
     # -- the rule --------------------------------------------------------------------------
 
-    def decide(self, keys: list[tuple[float, float]]):
+    def decide(self, keys: list[tuple[float, float]], strategy: Strategy | None = None):
         """``(decisions, requests)``: each point's current decision, and the realizations
-        still needed (empty when every decision is complete)."""
+        still needed (empty when every decision is complete). ``strategy(decisions, keys)``
+        names the next point to escalate, or None (default: :meth:`optimum_candidate`)."""
         dec: dict[Any, PointDecision] = {k: PointDecision() for k in keys}
         requests: list[Request] = []
         # 1. screening at the first size, everywhere
@@ -135,25 +140,17 @@ class Decider:
             d.final, d.reason = fidelity.screening_verdict(d.screen, self._errors(k), self.limits)
         if requests:
             return dec, requests
-        # 2. escalation, highest screened J first, while a non-final point could be the optimum
+        # 2. escalation, one point at a time, in the order the strategy chooses
         escalated: list[Any] = []
         while True:
             pending = [r for k in escalated for r in self._escalation(k, dec[k])]
             if pending:
                 return dec, pending
-            best = self._best_final_j_low(dec)
             if not self.escalate:
                 break
-            candidates = [
-                k
-                for k in keys
-                if not dec[k].final
-                and not dec[k].escalated
-                and not (dec[k].screen["J"]["high"] < best)
-            ]
-            if not candidates:
+            k = (strategy or self.optimum_candidate)(dec, keys)
+            if k is None:
                 break
-            k = max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
             dec[k].escalated = True
             escalated.append(k)
         # 3. the points decided by the screening model: its own doubling rounds
@@ -170,7 +167,25 @@ class Decider:
             d.model, d.n, d.summary, d.complete = SCREEN, n, s, True
         return dec, requests
 
-    def _best_final_j_low(self, dec: Mapping[Any, PointDecision]) -> float:
+    @staticmethod
+    def optimum_candidate(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
+        """The study's strategy: the point with the highest screened J among those that are
+        not final and could still be the optimum (J upper bound >= the J lower bound of the
+        best point decided feasible so far), or None."""
+        best = Decider._best_final_j_low(dec)
+        candidates = [
+            k
+            for k in keys
+            if not dec[k].final
+            and not dec[k].escalated
+            and not (dec[k].screen["J"]["high"] < best)
+        ]
+        if not candidates:
+            return None
+        return max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
+
+    @staticmethod
+    def _best_final_j_low(dec: Mapping[Any, PointDecision]) -> float:
         """The largest J lower bound among the points decided feasible so far: final screening
         decisions and complete escalated ones."""
         best = -math.inf

@@ -22,14 +22,17 @@ import xarray as xr  # noqa: E402
 
 from drillopt import study  # noqa: E402
 from drillopt.config import Config  # noqa: E402
+from drillopt.study import executor  # noqa: E402
+from drillopt.study.journal import Journal  # noqa: E402
 
 
 def small_config(**updates) -> Config:
-    """A 2 x 2 grid, 8 samples, 4 s simulations (the pattern of tests/test_study.py)."""
+    """A 2 x 2 grid, 8 samples (up to 16), 4 s simulations, escalation on (the default)."""
     base = {
         "study.rpm": [100.0, 120.0],
         "study.wob": [100.0, 110.0],
         "study.samples": 8,
+        "study.max_samples": 16,
         "study.seed": 7,
         "integration.duration": 4.0,
         "integration.window_start": 2.0,
@@ -76,18 +79,15 @@ def _without_wall_time(ds: xr.Dataset) -> xr.Dataset:
 
 
 def assert_same_study(a, b):
-    """Same study.nc, point files and summary.json, bit for bit except the timings."""
+    """Same study.nc and summary.json, bit for bit except the timings."""
     da, db = study.load_study(a), study.load_study(b)
-    assert "mc_rate_of_penetration" in da and da.sizes["realization"] == 8
+    assert "mc_rate_of_penetration" in da and da.sizes["realization"] >= 8
     xr.testing.assert_identical(_without_wall_time(da), _without_wall_time(db))
-    names = sorted(p.name for p in (a / "points").glob("*.nc"))
-    assert names == sorted(p.name for p in (b / "points").glob("*.nc")) and len(names) == 4
-    for name in names:
-        pa = xr.load_dataset(a / "points" / name, engine="h5netcdf")
-        pb = xr.load_dataset(b / "points" / name, engine="h5netcdf")
-        xr.testing.assert_identical(_without_wall_time(pa), _without_wall_time(pb))
     sa = json.loads((a / "summary.json").read_text())
     sb = json.loads((b / "summary.json").read_text())
+    for s in (sa, sb):
+        s.pop("timings_s")
+        s.pop("journal_size")  # the records' order (and so the bytes) may differ
     assert sa == sb
 
 
@@ -102,21 +102,26 @@ def test_same_results_as_local(client, local_run, tmp_path, chunk_size):
 
 
 def test_scheduler_address_and_resume(cluster, local_run, tmp_path, monkeypatch):
-    # a store with two finished points (from the local run): the cluster computes the others
+    # a store with the first records of the local run: the cluster computes the others
     out = tmp_path / "mixed"
     shutil.copytree(local_run, out)
-    for name in ("rpm100_wob110.nc", "rpm120_wob100.nc"):
-        (out / "points" / name).unlink()
-    real = study._run_dask
+    j = Journal(out / "journal.drj")
+    records = list(j.read())
+    (out / "journal.drj").unlink()
+    for rec in records[: len(records) // 2]:
+        j.append(rec.meta, rec.arrays)
     sent = []
+    real = executor.DaskExecutor.monte_carlo
 
-    def spy(distributed, client, slots, *args, **kwargs):
-        sent.extend(s.key for s in slots)
-        return real(distributed, client, slots, *args, **kwargs)
+    def spy(self, jobs):
+        sent.extend(jobs)
+        return real(self, jobs)
 
-    monkeypatch.setattr(study, "_run_dask", spy)
+    monkeypatch.setattr(executor.DaskExecutor, "monte_carlo", spy)
     study.run_study(small_config(), out, scheduler=cluster.scheduler_address, progress=False)
-    assert sent == [(100.0, 110.0), (120.0, 100.0)]
+    assert sent and sum(j.count for j in sent) < sum(
+        r.meta["count"] for r in records if r.meta["kind"] == "mc"
+    )
     assert_same_study(local_run, out)
 
 
@@ -175,22 +180,22 @@ def test_failed_task_is_retried_then_reported(core, local_run, tmp_path, monkeyp
     import threading
     import types
 
-    import drillopt.engine as real
+    import drillopt.api as real
 
     calls = []
     lock = threading.Lock()
 
     def monte_carlo(rpm, wob, samples, seed, config=None, threads=None, progress=None, first=0,
                     keep_bit_speed=0):  # fmt: skip
-        if (rpm, wob, first) == (120.0, 110.0, 4):
+        if (rpm, wob, first) == (120.0, 110.0, 4) and config.model.kind == "reduced":
             with lock:
                 calls.append(first)
             raise RuntimeError("disk full on the worker")
         return real.monte_carlo(rpm, wob, samples, seed, config, threads, progress, first)
 
-    fake = types.ModuleType("drillopt.engine")
+    fake = types.ModuleType("drillopt.api")
     fake.simulate, fake.monte_carlo = real.simulate, monte_carlo
-    monkeypatch.setitem(sys.modules, "drillopt.engine", fake)
+    monkeypatch.setitem(sys.modules, "drillopt.api", fake)
     out = tmp_path / "s"
     with (
         distributed.LocalCluster(
@@ -200,31 +205,44 @@ def test_failed_task_is_retried_then_reported(core, local_run, tmp_path, monkeyp
     ):
         with pytest.raises(RuntimeError, match="disk full"):
             study.run_study(small_config(), out, client=client, chunk_size=4, progress=False)
-        assert calls == [4] * (1 + study.DASK_RETRIES)
-        assert not (out / "points" / "rpm120_wob110.nc").exists()
-        monkeypatch.setitem(sys.modules, "drillopt.engine", real)
+        assert calls == [4] * (1 + executor.DASK_RETRIES)
+        done = [r.meta for r in Journal(out / "journal.drj").read()]
+        assert done and not any(
+            m["kind"] == "mc" and (m["rpm"], m["wob"], m["first"]) == (120.0, 110.0, 4)
+            for m in done
+        )
+        monkeypatch.setitem(sys.modules, "drillopt.api", real)
         study.run_study(small_config(), out, client=client, chunk_size=4, progress=False)
     assert_same_study(local_run, out)
 
 
 def test_task_keys_and_chunks():
-    slots = [
-        study._Slot((100.0, 100.0), 0, 0, 7, None),
-        study._Slot((100.0, 110.0), 1, 0, 7, None),
-        study._Slot((100.0, 100.0), 0, 0, 8, None),  # another seed
+    ex = executor.DaskExecutor.__new__(executor.DaskExecutor)
+    ex.fingerprint = "ab" * 32
+    jobs = [
+        executor.McJob((100.0, 100.0), "reduced", "{}", 7, 0, 6),
+        executor.McJob((100.0, 110.0), "reduced", "{}", 7, 0, 6),
+        executor.McJob((100.0, 100.0), "reduced", "{}", 8, 0, 6),  # another seed
+        executor.McJob((100.0, 100.0), "full", "{}", 7, 0, 6),  # another model
     ]
-    keys = [study._task_key("det", "ab" * 32, s) for s in slots]
-    keys += [study._task_key("mc", "ab" * 32, s, f, 3) for s in slots for f in (0, 3)]
-    keys += [study._task_key("mc", "cd" * 32, slots[0], 0, 3)]  # another study
+    keys = [ex._key("mc", j, f, 3) for j in jobs for f in (0, 3)]
+    keys += [ex._key("det", executor.DetJob((100.0, 100.0), m, "{}")) for m in ("full", "reduced")]
+    ex.fingerprint = "cd" * 32
+    keys.append(ex._key("mc", jobs[0], 0, 3))  # another study
     assert len(set(keys)) == len(keys)
-    assert study._task_key("mc", "ab" * 32, slots[0], 3, 3) == keys[4]  # deterministic
-    assert study._default_chunk_size(None, 8) == 8
-    assert study._default_chunk_size(None, 100) == study.DEFAULT_CHUNK_SIZE == 25
-    with pytest.raises(ValueError, match="chunk_size"):
-        study._default_chunk_size(0, 8)
+    ex.fingerprint = "ab" * 32
+    assert ex._key("mc", jobs[0], 3, 3) == keys[1]  # deterministic
+    with pytest.raises(drillopt_errors().InvalidParameterError, match="chunk_size"):
+        study.run_study(small_config(), "/nonexistent/never", chunk_size=0)
 
 
-def test_worker_check():
+def drillopt_errors():
+    import drillopt.errors
+
+    return drillopt.errors
+
+
+def test_worker_check(monkeypatch):
     class FakeClient:
         def __init__(self, answer):
             self.answer = answer
@@ -232,8 +250,19 @@ def test_worker_check():
         def run(self, func, **kwargs):
             return self.answer
 
-    study._check_workers(FakeClient({"tcp://a:1": "1.0"}), "1.0")
+    here = executor.engine_kernel()
+    ex = executor.DaskExecutor.__new__(executor.DaskExecutor)
+    ex.notes = []
+    ex.client = FakeClient({"tcp://a:1": ("1.0", here)})
+    ex._check_workers("1.0")
+    assert ex.notes == []
+    ex.client = FakeClient({"tcp://a:1": ("0.9", here)})
     with pytest.warns(UserWarning, match="another drillopt version.*tcp://a:1: 0.9"):
-        study._check_workers(FakeClient({"tcp://a:1": "0.9"}), "1.0")
+        ex._check_workers("1.0")
+    ex.client = FakeClient({"tcp://a:1": ("1.0", "other-kernel")})
+    with pytest.warns(UserWarning, match="another engine kernel.*tcp://a:1: other-kernel"):
+        ex._check_workers("1.0")
+    assert ex.notes and "round-off" in ex.notes[0]
+    ex.client = FakeClient({"tcp://b:1": ModuleNotFoundError("drillopt")})
     with pytest.raises(RuntimeError, match="tcp://b:1 cannot run drillopt"):
-        study._check_workers(FakeClient({"tcp://b:1": ModuleNotFoundError("drillopt")}), "1.0")
+        ex._check_workers("1.0")
