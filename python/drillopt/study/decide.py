@@ -176,9 +176,7 @@ class Decider:
         candidates = [
             k
             for k in keys
-            if not dec[k].final
-            and not dec[k].escalated
-            and not (dec[k].screen["J"]["high"] < best)
+            if not dec[k].final and not dec[k].escalated and not (dec[k].screen["J"]["high"] < best)
         ]
         if not candidates:
             return None

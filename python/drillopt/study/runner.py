@@ -60,6 +60,7 @@ class _Runner:
         self.robust = robust
         self.show = show
         self.points: dict[tuple[float, float], PointData] = {}
+        self.robust_keys: list[tuple[float, float]] = []  # points of the robust problem
         self.specs: dict[tuple[str, str], ModelSpec] = {}
         self.decisions: dict[tuple[float, float], PointDecision] = {}
         self.timings: dict[str, float] = {}
@@ -101,19 +102,22 @@ class _Runner:
 
     # -- levels ----------------------------------------------------------------------------
 
-    def add(self, keys: Sequence[tuple[float, float]], level: int) -> None:
+    def add(self, keys: Sequence[tuple[float, float]], level: int, robust: bool = True) -> None:
+        """Add design points (deterministic runs only unless ``robust``)."""
         st = self.config.study
         for r, w in keys:
             key = point_key(r, w)
-            if key in self.points:
-                continue
-            index = len(self.points)
-            seed = int(st.seed) if st.common_random_numbers else (int(st.seed) + index) % 2**64
-            self.points[key] = PointData(key[0], key[1], index, level, seed)
+            if key not in self.points:
+                index = len(self.points)
+                seed = int(st.seed) if st.common_random_numbers else (int(st.seed) + index) % 2**64
+                self.points[key] = PointData(key[0], key[1], index, level, seed)
+            if robust and self.robust and key not in self.robust_keys:
+                self.robust_keys.append(key)
 
-    def compute(self) -> None:
+    def compute(self, strategy: Any = None) -> None:
         """Compute whatever the points still need: deterministic runs, then the rounds of the
-        robust decision until every point is complete."""
+        robust decision until every point is complete (``strategy``: which points to escalate,
+        see :meth:`Decider.decide`)."""
         t0 = time.perf_counter()
         jobs = []
         for key in self.points:
@@ -127,10 +131,10 @@ class _Runner:
         self._timed("deterministic", t0)
         if not self.robust:
             return
-        keys = list(self.points)
+        keys = list(self.robust_keys)
         while True:
             t0 = time.perf_counter()
-            decisions, requests = self.decider.decide(keys)
+            decisions, requests = self.decider.decide(keys, strategy)
             self.decisions = decisions
             self._timed("decisions", t0)
             if not requests:

@@ -284,8 +284,8 @@ class Store:
         atomic_write_text(path, text)
         return path
 
-    def write_dataset(self, ds: Any) -> Path:
-        path = self.out / STUDY_NC
+    def write_dataset(self, ds: Any, name: str = STUDY_NC) -> Path:
+        path = self.out / name
         tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
         try:
             ds.to_netcdf(tmp, engine="h5netcdf")

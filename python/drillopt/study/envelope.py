@@ -1,0 +1,359 @@
+"""The operating envelope: for each top speed, the largest weight on bit that keeps the
+constraints (with the band where the frontier lies at the CI confidence), and the speed where
+the expected rate of penetration along that envelope is highest (``drillopt envelope``).
+
+It runs on a fine grid (default 21 speeds x 21 weights on bit over the paper's ranges) with the
+study's machinery (:mod:`drillopt.study.runner`): the same models, certificates, store (resumable,
+growable, crash-safe) and Dask execution. What differs:
+
+- **sequential sampling**: every point starts with ``envelope.samples`` realizations of the
+  screening model and gets more (doubling, up to ``envelope.max_samples``) only while one of its
+  quantile intervals straddles a limit: points far from every limit stop early;
+- **frontier points are decided by a converged model**: at each speed, the points between the
+  last point decided feasible and the first decided infeasible whose screening decision is not
+  final (:func:`drillopt.study.fidelity.screening_verdict`) are escalated, as in the study;
+- **refinement along the weight on bit**: ``envelope.refine`` levels of bisection between the
+  frontier's bracketing points locate it between grid points.
+
+The deterministic envelope is the same construction on the deterministic runs of the model
+that decides the deterministic problem (``study.deterministic_model``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drillopt.config import Config
+from drillopt.errors import InvalidParameterError
+from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, limits_of
+
+from .decide import PointDecision
+from .executor import DEFAULT_CHUNK_SIZE, DaskExecutor, LocalExecutor
+from .frontier import Band, FrontierPoint, band
+from .grid import grid_points
+from .results import PointResult, StudyResult
+from .runner import _check_int, _Runner
+from .store import Store, drillopt_version, strict_json
+
+__all__ = ["EnvelopeResult", "EnvelopeSettings", "run_envelope"]
+
+ENVELOPE_JSON = "envelope.json"
+ENVELOPE_NC = "envelope.nc"
+
+
+@dataclass(frozen=True)
+class EnvelopeSettings:
+    """The envelope's grid and sampling (the ``[envelope]`` section of the configuration).
+
+    ``rpm`` in RPM, ``wob`` in kN; ``samples`` the realizations of the first round at every
+    point, ``max_samples`` the most a point gets, ``refine`` the bisection levels along the
+    weight on bit at each speed.
+    """
+
+    rpm: tuple[float, ...] = tuple(80.0 + 2.0 * i for i in range(21))
+    wob: tuple[float, ...] = tuple(90.0 + 1.0 * i for i in range(21))
+    samples: int = 40
+    max_samples: int = 200
+    refine: int = 2
+
+    @classmethod
+    def from_config(cls, config: Config) -> EnvelopeSettings:
+        sec = getattr(config, "envelope", None)
+        if sec is None:
+            return cls()
+        return cls(**{k: getattr(sec, k) for k in cls.__dataclass_fields__})
+
+
+def _ratio(summary: Mapping[str, Any], limits: Any) -> float:
+    """The largest (1 - risk) quantile-to-limit ratio of a robust summary."""
+    lim = limits_of(limits)
+    return max(summary["quantiles"][c]["value"] / lim[c] for c in lim)
+
+
+def _det_ratio(metrics: Mapping[str, float] | None, limits: Any) -> float:
+    if metrics is None:
+        return math.inf
+    lim = limits_of(limits)
+    return max(float(metrics.get(c, math.nan)) / lim[c] for c in lim)
+
+
+def _status(d: PointDecision) -> int | None:
+    """A point's decision for the frontier: a complete escalation's, or a final screening's;
+    None while it is not settled."""
+    if d.escalated:
+        return d.summary["feasible"] if d.complete else None
+    if d.final and d.screen is not None:
+        return d.screen["feasible"]
+    return None
+
+
+def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
+    """The envelope's escalation order: at each speed (lowest first), the lowest point between
+    the last point settled feasible and the first settled infeasible that is not settled yet."""
+    by_rpm: dict[float, list[Any]] = defaultdict(list)
+    for k in keys:
+        by_rpm[k[0]].append(k)
+    for rpm in sorted(by_rpm):
+        pts = sorted(by_rpm[rpm], key=lambda k: k[1])
+        i = 0
+        while i < len(pts) and _status(dec[pts[i]]) == FEASIBLE:
+            i += 1
+        for k in pts[i:]:
+            s = _status(dec[k])
+            if s == INFEASIBLE:
+                break
+            if s is None and not dec[k].escalated:
+                return k
+    return None
+
+
+@dataclass
+class EnvelopeResult:
+    """The envelope rows of both problems, the best speeds, and the study of every point."""
+
+    study: StudyResult
+    settings: EnvelopeSettings
+    robust: list[dict[str, Any]] = field(default_factory=list)
+    deterministic: list[dict[str, Any]] = field(default_factory=list)
+
+    @staticmethod
+    def _best(rows: list[dict[str, Any]]) -> dict[str, Any] | None:
+        ok = [r for r in rows if r["J"] is not None and r["wob_max"] is not None]
+        if not ok:
+            return None
+        r = max(ok, key=lambda r: r["J"])
+        return {"rpm": r["rpm"], "wob": r["wob_max"], "J": r["J"], "wob_low": r["wob_low"],
+                "J_low": r["J_low"]}  # fmt: skip
+
+    @property
+    def best_robust(self) -> dict[str, Any] | None:
+        return self._best(self.robust)
+
+    @property
+    def best_deterministic(self) -> dict[str, Any] | None:
+        return self._best(self.deterministic)
+
+    def to_json(self) -> dict[str, Any]:
+        s = self.study
+        st = self.settings
+        realizations: dict[str, int] = defaultdict(int)
+        for p in s.points:
+            d = p.decision
+            if d is None:
+                continue
+            realizations["reduced"] += d.screen_n
+            if d.escalated and d.summary is not None:
+                realizations[d.model] += d.n
+            if d.probe is not None:
+                realizations["reduced-bit"] += d.probe_n
+        return strict_json(
+            {
+                "robust": self.robust,
+                "deterministic": self.deterministic,
+                "best_robust": self.best_robust,
+                "best_deterministic": self.best_deterministic,
+                "grid": {"rpm": list(st.rpm), "wob": list(st.wob)},
+                "samples": st.samples,
+                "max_samples": st.max_samples,
+                "refine": st.refine,
+                "deterministic_model": s.config.study.deterministic_model,
+                "points": len(s.points),
+                "robust_points": sum(1 for p in s.points if p.decision is not None),
+                "escalated": [
+                    [p.rpm, p.wob]
+                    for p in s.points
+                    if p.decision is not None and p.decision.escalated
+                ],  # fmt: skip
+                "realizations": dict(realizations),
+                "models": s.models,
+                "units": {
+                    "rpm": "RPM",
+                    "wob_max": "kN",
+                    "wob_low": "kN",
+                    "wob_high": "kN",
+                    "J": "m/s",
+                },  # fmt: skip
+                "version": s.version,
+                "kernels": s.kernels,
+                "timings_s": {k: round(v, 3) for k, v in s.timings.items()},
+            }
+        )
+
+
+def _row(rpm: float, b: Band) -> dict[str, Any]:
+    return {
+        "rpm": rpm,
+        "wob_max": b.wob_max,
+        "wob_low": b.wob_low,
+        "wob_high": b.wob_high,
+        "J": b.J,
+        "J_low": b.J_low,
+        "beyond_range": b.top,
+    }
+
+
+def _robust_bands(points: list[PointResult], limits: Any) -> dict[float, Band]:
+    by: dict[float, list[FrontierPoint]] = defaultdict(list)
+    for p in points:
+        d = p.decision
+        if d is None or d.summary is None:
+            continue
+        s = d.summary
+        by[p.rpm].append(FrontierPoint(p.wob, s["feasible"], _ratio(s, limits), s["J"]["value"]))
+    return {r: band(v) for r, v in sorted(by.items())}
+
+
+def _det_bands(points: list[PointResult], limits: Any) -> dict[float, Band]:
+    by: dict[float, list[FrontierPoint]] = defaultdict(list)
+    for p in points:
+        if not p.det:
+            continue
+        by[p.rpm].append(
+            FrontierPoint(
+                p.wob, p.feasible_deterministic, _det_ratio(p.deterministic, limits),
+                p.J_deterministic,
+            )
+        )  # fmt: skip
+    return {r: band(v) for r, v in sorted(by.items())}
+
+
+def _bisection(bands: Mapping[float, Band], points: list[PointResult], robust: bool):
+    """The next points of the refinement along the weight on bit: at each speed, the midpoint
+    between the band's lower end and the next point above it."""
+    have: dict[float, list[float]] = defaultdict(list)
+    for p in points:
+        if (p.decision is not None and p.decision.summary is not None) or (not robust and p.det):
+            have[p.rpm].append(p.wob)
+    out = []
+    for rpm, b in bands.items():
+        if b.wob_low is None or b.top:
+            continue
+        above = sorted(w for w in have[rpm] if w > b.wob_low)
+        if above:
+            out.append((rpm, round(0.5 * (b.wob_low + above[0]), 9)))
+    return out
+
+
+def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[Config, Any]:
+    config = Config.default() if config is None else config
+    if not isinstance(config, Config):
+        raise InvalidParameterError(f"config: expected a drillopt.Config, got {type(config)}")
+    st = settings or EnvelopeSettings.from_config(config)
+    _check_int("envelope.samples", st.samples, 1)
+    _check_int("envelope.max_samples", st.max_samples, 0)
+    _check_int("envelope.refine", st.refine, 0)
+    if st.max_samples and st.max_samples < st.samples:
+        raise InvalidParameterError(
+            f"envelope.max_samples: must be 0 or >= envelope.samples ({st.samples}), "
+            f"got {st.max_samples}"
+        )
+    if not st.rpm or not st.wob:
+        raise InvalidParameterError("envelope.rpm and envelope.wob must not be empty")
+    run_cfg = config.replace(
+        **{
+            "study.rpm": list(st.rpm),
+            "study.wob": list(st.wob),
+            "study.samples": int(st.samples),
+            "study.max_samples": int(st.max_samples),
+            "study.refine": 0,
+        }
+    )
+    return run_cfg, st
+
+
+def run_envelope(
+    config: Config | None = None,
+    out: str | os.PathLike[str] = "drillopt-envelope",
+    *,
+    settings: EnvelopeSettings | None = None,
+    deterministic_only: bool = False,
+    threads: int | None = None,
+    scheduler: str | None = None,
+    client: Any = None,
+    chunk_size: int | None = None,
+    progress: bool = True,
+) -> EnvelopeResult:
+    """Compute (or resume) the operating envelope of ``config`` and write it to ``out``:
+    ``envelope.json`` (the rows, the best speeds), ``envelope.nc`` (every point), and the
+    store of :mod:`drillopt.study.store`. See the module docstring for the method."""
+    t_start = time.perf_counter()
+    if scheduler is not None and client is not None:
+        raise InvalidParameterError("give either scheduler (an address) or client, not both")
+    if threads is not None:
+        _check_int("threads", threads, 1)
+    chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
+    run_cfg, st = _resolve(config, settings)
+    version = drillopt_version()
+    show = bool(progress) and sys.stderr.isatty()
+    store = Store.open(out, run_cfg, version)
+    executor: Any = None
+    try:
+        if scheduler is not None or client is not None:
+            executor = DaskExecutor(
+                scheduler=scheduler, client=client, threads=threads, chunk=chunk,
+                fingerprint=store.fingerprint, version=version, show=show,
+            )  # fmt: skip
+        else:
+            executor = LocalExecutor(threads=threads, show=show)
+        runner = _Runner(run_cfg, store, executor, robust=not deterministic_only, show=show)
+        runner.add(grid_points(st.rpm, st.wob), 0)
+        runner.compute(frontier_strategy)
+        lim = run_cfg.limits
+        for level in range(1, st.refine + 1):
+            res = runner.result(Path(out), deterministic_only, version)
+            new_robust = (
+                []
+                if deterministic_only
+                else _bisection(_robust_bands(res.points, lim), res.points, True)
+            )
+            new_det = _bisection(_det_bands(res.points, lim), res.points, False)
+            runner.add(new_robust, level, robust=True)
+            runner.add([k for k in new_det if k not in new_robust], level, robust=False)
+            runner.compute(frontier_strategy)
+        res = runner.result(Path(out), deterministic_only, version)
+        result = EnvelopeResult(res, st)
+        if not deterministic_only:
+            result.robust = [_row(r, b) for r, b in _robust_bands(res.points, lim).items()]
+        result.deterministic = [_row(r, b) for r, b in _det_bands(res.points, lim).items()]
+        t0 = time.perf_counter()
+        if store.appended or not (Path(out) / ENVELOPE_JSON).exists():
+            store.write_dataset(res.dataset(), name=ENVELOPE_NC)
+            res.timings["total"] = time.perf_counter() - t_start
+            store.write_text(
+                ENVELOPE_JSON, json.dumps(result.to_json(), indent=2, allow_nan=False) + "\n"
+            )
+        res.timings["outputs"] = time.perf_counter() - t0
+        res.timings["total"] = time.perf_counter() - t_start
+        return result
+    finally:
+        if executor is not None:
+            executor.close()
+        store.close()
+
+
+def probability_of_feasibility(result: StudyResult, point: PointResult) -> float:
+    """The fraction of the deciding model's successful realizations at ``point`` that keep
+    every constraint (the chance constraints ask for at least ``1 - risk`` of them)."""
+    d = point.decision
+    if d is None or d.summary is None:
+        return math.nan
+    metrics, ok = result.samples_of(point.rpm, point.wob, d.model, d.n)
+    lim = limits_of(result.config.limits)
+    good = np.asarray(ok, bool).copy()
+    keep = good.copy()
+    for c in CONSTRAINTS:
+        x = np.asarray(metrics[c.metric], float)
+        good &= ~np.isnan(x)
+        keep &= x <= lim[c.metric]
+    return float(keep[good].mean()) if good.any() else math.nan
