@@ -15,10 +15,11 @@ use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyTuple};
 
-/// the python class of an exception defined at module initialisation.
+/// an instance of the exception class `name` of `drillopt.errors` (the one hierarchy, pure
+/// python), or a RuntimeError if that module cannot be imported.
 fn exception(py: Python<'_>, name: &str, message: String) -> PyErr {
     match py
-        .import("drillopt._core")
+        .import("drillopt.errors")
         .and_then(|m| m.getattr(name))
         .and_then(|cls| cls.call1((message.clone(),)))
     {
@@ -285,42 +286,15 @@ fn rainflow_cycles<'py>(py: Python<'py>, series: Vec<f64>) -> PyResult<Bound<'py
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
-    // the error classes are built with type(): the subclasses need two bases
-    // (e.g. DrillError and ValueError), which pyo3's create_exception! cannot express.
-    let builtins = py.import("builtins")?;
-    let type_ = builtins.getattr("type")?;
-    let ns = PyDict::new(py);
-    ns.set_item("__doc__", "Base class of every error raised by the engine.")?;
-    ns.set_item("__module__", "drillopt._core")?;
-    let base = type_.call1((
+    // the error classes are those of drillopt.errors (pure python), re-exported here.
+    let errors = py.import("drillopt.errors")?;
+    for name in [
         "DrillError",
-        PyTuple::new(py, [builtins.getattr("Exception")?])?,
-        ns,
-    ))?;
-    m.add("DrillError", &base)?;
-    for (name, other, doc) in [
-        (
-            "InvalidParameterError",
-            "ValueError",
-            "A parameter is outside its allowed range; the message names the field.",
-        ),
-        (
-            "ConvergenceError",
-            "ArithmeticError",
-            "A time step did not converge (Newton on the bit velocities) or produced NaN.",
-        ),
-        (
-            "NumericalError",
-            "ArithmeticError",
-            "A factorisation or eigen decomposition failed.",
-        ),
+        "InvalidParameterError",
+        "ConvergenceError",
+        "NumericalError",
     ] {
-        let bases = PyTuple::new(py, [base.clone(), builtins.getattr(other)?])?;
-        let ns = PyDict::new(py);
-        ns.set_item("__doc__", doc)?;
-        ns.set_item("__module__", "drillopt._core")?;
-        let cls = type_.call1((name, bases, ns))?;
-        m.add(name, cls)?;
+        m.add(name, errors.getattr(name)?)?;
     }
     m.add_function(wrap_pyfunction!(default_parameters, m)?)?;
     m.add_function(wrap_pyfunction!(validate, m)?)?;
