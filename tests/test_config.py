@@ -1,4 +1,5 @@
-"""Config: presets, TOML round trip, partial files, errors that name the field, replace."""
+"""Config and its sections: presets, TOML round trip, partial files, errors that name the
+field, replace. No engine needed except where a test takes the ``core`` fixture."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import math
 
 import pytest
 
-from drillopt import config as config_module
+import drillopt
 from drillopt.config import (
     DEFAULT_AXIAL_MODES,
     DEFAULT_BASIS,
@@ -16,6 +17,7 @@ from drillopt.config import (
     ENGINE_SECTIONS,
     SECTIONS,
     Config,
+    preset_path,
 )
 
 # The values of docs/architecture.md, written out independently of config.py.
@@ -75,7 +77,15 @@ ARCHITECTURE_VALUES = {
         "seed": 2010,
         "refine": 0,
         "common_random_numbers": True,
+        "deterministic_model": "reduced",
+        "escalate": False,
+        "max_samples": 0,
     },
+}
+#: What the default preset changes (docs/verification.md, SPEC section 6).
+DEFAULT_OVERRIDES = {
+    "model": {"basis": "clamped-top", "axial_modes": 6, "torsional_modes": 12},
+    "study": {"deterministic_model": "full", "escalate": True, "max_samples": 800},
 }
 
 
@@ -89,26 +99,28 @@ def test_paper_preset_is_architecture_values():
 
 def test_default_preset_differs_only_in_numerics():
     d = Config.default()
-    assert d.model.basis == DEFAULT_BASIS
-    assert d.model.axial_modes == DEFAULT_AXIAL_MODES
-    assert d.model.torsional_modes == DEFAULT_TORSIONAL_MODES
-    assert d.model.kind == "reduced"
     assert Config.preset("default") == d
     expected = json.loads(json.dumps(ARCHITECTURE_VALUES))
-    expected["model"].update(
-        basis=DEFAULT_BASIS,
-        axial_modes=DEFAULT_AXIAL_MODES,
-        torsional_modes=DEFAULT_TORSIONAL_MODES,
-    )
+    for section, values in DEFAULT_OVERRIDES.items():
+        expected[section].update(values)
     assert d.to_dict() == expected
+    model = DEFAULT_OVERRIDES["model"]
+    assert (DEFAULT_BASIS, DEFAULT_AXIAL_MODES, DEFAULT_TORSIONAL_MODES) == (
+        model["basis"],
+        model["axial_modes"],
+        model["torsional_modes"],
+    )
 
 
-def test_default_follows_module_constants(monkeypatch):
-    monkeypatch.setattr(config_module, "DEFAULT_AXIAL_MODES", 5)
-    monkeypatch.setattr(config_module, "DEFAULT_TORSIONAL_MODES", 9)
-    monkeypatch.setattr(config_module, "DEFAULT_BASIS", "free-free")
-    m = Config.default().model
-    assert (m.basis, m.axial_modes, m.torsional_modes) == ("free-free", 5, 9)
+def test_presets_are_package_files():
+    """The presets are the TOML files shipped in the package; a user file with the same
+    content is the same configuration."""
+    for name in ("paper", "default"):
+        path = preset_path(name)
+        assert path.is_file() and path.name == f"{name}.toml"
+    assert Config.from_toml(preset_path("default")) == Config.default()
+    assert Config.from_toml(preset_path("paper")) == Config.paper()
+    assert Config() == Config.paper()
 
 
 def test_unknown_preset_lists_allowed():
@@ -260,16 +272,18 @@ def test_invalid_toml_and_missing_file(tmp_path):
         ("limits.damage_max", 0.0, "limits.damage_max"),
         ("limits.stick_slip_max", math.nan, "limits.stick_slip_max"),
         ("study.samples", 0, ">= 1"),
-        ("study.seed", -1, "0 <= study.seed"),
+        ("study.seed", -1, ">= 0"),
         ("study.seed", 2**64, "2^64"),
         ("study.refine", -1, ">= 0"),
+        ("study.max_samples", -1, ">= 0"),
+        ("study.max_samples", 50, "study.samples = 100"),
         ("study.rpm", [], "study.rpm"),
         ("study.wob", [100.0, -5.0], "study.wob[1]"),
         ("study.rpm", [math.inf], "study.rpm[0]"),
     ],
 )
 def test_python_side_ranges(key, value, allowed):
-    with pytest.raises(ValueError) as err:
+    with pytest.raises(drillopt.InvalidParameterError) as err:
         Config.default().replace(**{key: value})
     msg = str(err.value)
     assert key.split(".")[1] in msg
@@ -375,3 +389,45 @@ def test_engine_validation_names_field(core):
         cfg.validate()
     assert isinstance(err.value, core.InvalidParameterError)
     assert "time_step" in str(err.value)
+
+
+# -- one exception hierarchy -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("updates", "message"),
+    [
+        ({"model.kind": "banana"}, "model.kind: expected one of 'reduced', 'full'"),
+        ({"model.axial_modes": -3}, "model.axial_modes: must be an integer >= 0, got -3"),
+        ({"string.elements": 2**64}, "string.elements: must be an integer < 2^64"),
+        ({"integration.time_step": math.nan}, "integration.time_step: must be a finite number"),
+        ({"study.deterministic_model": "half"}, "study.deterministic_model"),
+        ({"study.escalate": 1}, "study.escalate: expected a boolean"),
+        ({"model.modes": 3}, "unknown key 'model.modes'"),
+        ({"modle.kind": "full"}, "modle"),
+    ],
+)
+def test_every_config_error_is_invalid_parameter(updates, message):
+    with pytest.raises(drillopt.InvalidParameterError) as err:
+        Config.default().replace(**updates)
+    assert message in str(err.value)
+    assert "line" not in str(err.value) and "column" not in str(err.value)
+
+
+def test_max_samples_names_both_keys():
+    cfg = Config.default()  # max_samples = 800
+    with pytest.raises(drillopt.InvalidParameterError) as err:
+        cfg.replace(**{"study.samples": 1000})
+    assert "study.max_samples" in str(err.value) and "study.samples" in str(err.value)
+    assert cfg.replace(**{"study.samples": 1000, "study.max_samples": 0}).study.max_samples == 0
+    assert cfg.replace(**{"study.samples": 800}).study.samples == 800
+
+
+def test_file_errors_are_invalid_parameter(tmp_path):
+    for text in ("[model\n", "[model]\nkind = 'banana'\n", "[nope]\n"):
+        path = tmp_path / "c.toml"
+        path.write_text(text)
+        with pytest.raises(drillopt.InvalidParameterError, match=str(path)):
+            Config.from_toml(path)
+    with pytest.raises(drillopt.InvalidParameterError):
+        Config.preset("papper")
