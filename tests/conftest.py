@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
+
+# the shared check values (tests/checks.py) import as `checks` (pytest runs in importlib mode)
+sys.path.insert(0, str(Path(__file__).parent))
 
 from drillopt.config import Config
 
@@ -55,3 +59,20 @@ def short_toml(tmp_path: Path) -> Path:
     path = tmp_path / "short.toml"
     path.write_text(SHORT_TOML, encoding="utf-8")
     return path
+
+
+@pytest.fixture(scope="session")
+def small_study(core, tmp_path_factory) -> Path:
+    """A stored study made by the engine: a 2 x 2 grid, 4 realizations per point, 3 s runs,
+    with its report (``drillopt optimize``'s output directory)."""
+    from drillopt.report import write_report
+    from drillopt.study import run_study
+
+    out = tmp_path_factory.mktemp("small_study")
+    cfg = Config.default().replace(
+        {f"integration.{k}": v for k, v in SHORT_INTEGRATION.items()},
+        study={"rpm": [90.0, 110.0], "wob": [95.0, 105.0], "samples": 4, "max_samples": 0},
+    )
+    result = run_study(config=cfg, out=out, samples=4, seed=1, progress=False)
+    write_report(result, out)
+    return out

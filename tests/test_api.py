@@ -1,4 +1,4 @@
-"""Tests of the public simulation API (drillopt.engine) against independent values.
+"""Tests of the public simulation API (drillopt.api) against independent values.
 
 Expected values come from SPEC section 7 (computed independently of this code), from analytic
 results (static bar under gravity, the initial rigid motion, Eq. 45, Appendix C) or from
@@ -16,12 +16,21 @@ import numpy as np
 import pytest
 
 import drillopt
+from checks import (
+    BAD_CONFIG,
+    FC,
+    HOURS_OF_WORK,
+    RPM,
+    SPEC_METRICS,
+    WOB_KN,
+    analytic_static,
+    full_config,
+    raises_fast,
+)
+from drillopt.api import HISTORY_UNITS, METRIC_UNITS
 from drillopt.config import Config
-from drillopt.engine import HISTORY_UNITS, METRIC_UNITS, VERIFY_KEYS
 
-RPM, WOB_KN = 100.0, 100.0
 OMEGA = 2.0 * math.pi * RPM / 60.0  # rad/s
-FC = WOB_KN * 1e3  # N
 
 #: A 4 s run with its metric window on (2, 4) s, for the Monte Carlo tests.
 SHORT = {
@@ -37,10 +46,6 @@ ZERO_DISPERSION = {
 }
 #: Metrics that legitimately differ between two otherwise equivalent runs.
 UNSTABLE = ("wall_time_s",)
-
-
-def full_config() -> Config:
-    return Config.default().replace(**{"model.kind": "full"})
 
 
 def short_config() -> Config:
@@ -76,104 +81,30 @@ def _index(result: drillopt.SimulationResult, t: float) -> int:
 # =============================================================================================
 # SPEC section 7 check values (full-order model, 100 RPM, 100 kN)
 
-SPEC_METRICS = {
-    "rate_of_penetration": 3.236e-3,  # m/s
-    "stick_slip_factor": 0.921,
-    "von_mises_max": 187.1,  # MPa
-    "stress_amplitude": 57.4,  # MPa
-    "stress_mean": 129.7,  # MPa
-    "bit_speed_min": 0.954,  # rad/s
-    "bit_speed_max": 23.11,  # rad/s
-    "fatigue_cycles": 15.0,
-    "fatigue_damage": 0.206,
-    "weight_on_bit_mean": 99.98e3,  # N, positive in compression
-}
-SPEC_FREE_FREE_TORSIONAL = [0.838, 1.845, 2.926, 4.029, 5.132, 6.215, 7.225]  # Hz, elastic
-SPEC_FREE_FREE_AXIAL = [0.0, 1.417, 3.018, 4.726, 6.471]  # Hz, rigid first
-SPEC_CLAMPED_TOP_TORSIONAL = [0.398, 1.326, 2.381, 3.476, 4.581, 5.678, 6.735]  # Hz
-SPEC_STATIC_BIT_DISPLACEMENT = 0.4572  # m
-
 
 @pytest.mark.parametrize(("key", "expected"), sorted(SPEC_METRICS.items()))
 def test_spec_check_values(full_point, key, expected):
     assert full_point.metrics[key] == pytest.approx(expected, rel=0.01)
 
 
-def test_spec_modes(core):
-    freqs = core.modes(full_config().engine_json(), FC)
-    assert set(freqs) == {"free_free_axial", "free_free_torsional", "clamped_top_torsional"}
-    nodes = Config.default().string.elements + 1
-    assert freqs["free_free_axial"].shape == (nodes,)
-    assert freqs["free_free_torsional"].shape == (nodes,)
-    assert freqs["clamped_top_torsional"].shape == (nodes - 1,)  # the top node is clamped
-    for name, f in freqs.items():
-        assert np.all(np.diff(f) >= 0), f"{name} not in ascending order"
-    # rigid modes first in the free-free arrays
-    assert abs(freqs["free_free_torsional"][0]) < 1e-3
-    assert abs(freqs["free_free_axial"][0]) < 1e-3
-    np.testing.assert_allclose(
-        freqs["free_free_torsional"][1:8], SPEC_FREE_FREE_TORSIONAL, rtol=0.01
-    )
-    np.testing.assert_allclose(freqs["free_free_axial"][1:5], SPEC_FREE_FREE_AXIAL[1:], rtol=0.01)
-    np.testing.assert_allclose(
-        freqs["clamped_top_torsional"][:7], SPEC_CLAMPED_TOP_TORSIONAL, rtol=0.01
-    )
-    # the only torsional rigid mode is removed by the clamp: clamped-top starts well above 0
-    assert freqs["clamped_top_torsional"][0] > 0.1
-
-
-def _analytic_static(cfg: Config, fc: float, x: np.ndarray) -> np.ndarray:
-    """u_S(x) of the bar clamped at the top under its weight and the bit reaction f_c
-    (K u_S = f_g + f_c; linear elements give the exact nodal values)."""
-    s = cfg.string
-    a_dp = math.pi / 4 * (s.pipe_outer_diameter**2 - s.inner_diameter**2)
-    a_dc = math.pi / 4 * (s.collar_outer_diameter**2 - s.inner_diameter**2)
-    rg, e = s.density * s.gravity, s.young_modulus
-    l_dp, length = s.drill_pipe_length, s.drill_pipe_length + s.drill_collar_length
-    n0 = rg * (a_dp * l_dp + a_dc * s.drill_collar_length) - fc  # tension at the top
-
-    def pipe(y):
-        return (n0 * y - rg * a_dp * y**2 / 2) / (e * a_dp)
-
-    def collar(y):
-        return pipe(l_dp) + (
-            (rg * a_dc * length - fc) * (y - l_dp) - rg * a_dc * (y**2 - l_dp**2) / 2
-        ) / (e * a_dc)
-
-    return np.where(x <= l_dp, pipe(x), collar(x))
-
-
-def test_static_displacement_spec_and_analytic(core):
-    cfg = full_config()
-    u = core.static_displacement(cfg.engine_json(), FC)
-    n = cfg.string.elements
-    assert u.shape == (n + 1, 2)
-    assert u[-1, 0] == pytest.approx(SPEC_STATIC_BIT_DISPLACEMENT, rel=0.01)
-    x = np.linspace(0.0, cfg.string.drill_pipe_length + cfg.string.drill_collar_length, n + 1)
-    np.testing.assert_allclose(u[:, 0], _analytic_static(cfg, FC, x), rtol=1e-8, atol=1e-12)
-    np.testing.assert_array_equal(u[:, 1], 0.0)  # no static twist
-    # another weight on bit: linear in f_c with slope -sum(dx / EA)
-    u2 = core.static_displacement(cfg.engine_json(), 50e3)
-    np.testing.assert_allclose(u2[:, 0], _analytic_static(cfg, 50e3, x), rtol=1e-8, atol=1e-12)
-
-
 # =============================================================================================
 # relations between the metrics and analytic formulas
 
 
-def test_stick_slip_factor_is_eq45(full_point):
-    m = full_point.metrics
-    wmin, wmax = m["bit_speed_min"], m["bit_speed_max"]
-    assert m["stick_slip_factor"] == pytest.approx((wmax - wmin) / (wmax + wmin), rel=1e-12)
+def test_stick_slip_factor_from_history(full_point):
+    """Eq. 45 on the recorded bit speed over the window (decimated every 10 ms, so the
+    extremes of the record can only be inside those of the metric)."""
+    w = full_point.history["bit_speed"][_window(full_point)]
+    expected = (w.max() - w.min()) / (w.max() + w.min())
+    assert full_point.metrics["stick_slip_factor"] == pytest.approx(expected, rel=5e-3)
 
 
-def test_stress_metrics_and_drilled_length_relations(full_point):
-    m = full_point.metrics
-    # sigma_a, sigma_m from the max and min of sigma over the window (Eq. 54)
-    assert m["von_mises_max"] == pytest.approx(m["stress_amplitude"] + m["stress_mean"], rel=1e-12)
-    integ = full_point.config.integration
-    window = integ.window_end - integ.window_start
-    assert m["drilled_length"] == pytest.approx(m["rate_of_penetration"] * window, rel=1e-12)
+def test_drilled_length_from_history(full_point):
+    """p_d is the bit's advance between t0 and t1, read on the displacement record."""
+    h, integ = full_point.history, full_point.config.integration
+    i0, i1 = _index(full_point, integ.window_start), _index(full_point, integ.window_end)
+    advance = h["bit_displacement"][i1] - h["bit_displacement"][i0]
+    assert full_point.metrics["drilled_length"] == pytest.approx(advance, rel=1e-9)
 
 
 def _goodman_damage(m: dict[str, float], cfg: Config, cycles: float) -> float:
@@ -277,7 +208,7 @@ def test_history_keys_lengths_and_initial_state(full_point):
     assert h["weight_on_bit"][0] == pytest.approx(-FC, rel=1e-9)  # negative in compression
     cfg = full_point.config
     x_bit = cfg.string.drill_pipe_length + cfg.string.drill_collar_length
-    u_bit0 = _analytic_static(cfg, FC, np.array([x_bit]))[0]
+    u_bit0 = analytic_static(cfg, FC, np.array([x_bit]))[0]
     assert h["bit_displacement"][0] == pytest.approx(u_bit0, rel=1e-8)
 
 
@@ -287,7 +218,7 @@ def test_initial_stress_is_static_von_mises(full_point):
     cfg = full_point.config
     s = cfg.string
     le = (s.drill_pipe_length + s.drill_collar_length) / s.elements
-    u = _analytic_static(cfg, FC, np.array([s.drill_pipe_length - le, s.drill_pipe_length]))
+    u = analytic_static(cfg, FC, np.array([s.drill_pipe_length - le, s.drill_pipe_length]))
     strain = (u[1] - u[0]) / le
     sigma = cfg.fatigue.stress_concentration * s.young_modulus * abs(strain + 0.5 * strain**2)
     assert full_point.history["von_mises_stress"][0] == pytest.approx(sigma, rel=1e-6)
@@ -365,92 +296,14 @@ def test_reduced_with_all_modes_equals_full(basis):
 
 
 def test_default_reduced_model_within_one_percent(full_point, reduced_point):
-    """The project's claim for its default preset (config.DEFAULT_* docstring)."""
+    """The project's claim for its default preset (docs/verification.md)."""
     assert reduced_point.config.model.kind == "reduced"
     for key in ("rate_of_penetration", "stick_slip_factor", "stress_amplitude", "von_mises_max"):
         assert reduced_point.metrics[key] == pytest.approx(full_point.metrics[key], rel=0.01), key
 
 
-def test_verify_report(full_point, reduced_point):
-    report = drillopt.verify(
-        RPM,
-        WOB_KN,
-        Config.default(),
-        modes=((6, 12),),
-        bases=("clamped-top",),
-        time_steps=(1e-3, 5e-4),
-    )
-    assert report["ok"] is True
-    assert report["rpm"] == RPM and report["wob"] == WOB_KN
-    for key in ("reference", "model", "modes", "time_steps", "wall_time_s"):
-        assert key in report
-    # the reference is the full-order run and the model the default reduced run
-    _assert_metrics_close(full_point.metrics, report["reference"], rel=1e-12, skip=UNSTABLE)
-    model = report["model"]
-    assert (model["basis"], model["axial_modes"], model["torsional_modes"]) == (
-        Config.default().model.basis,
-        Config.default().model.axial_modes,
-        Config.default().model.torsional_modes,
-    )
-    _assert_metrics_close(reduced_point.metrics, model["metrics"], rel=1e-12, skip=UNSTABLE)
-    for key in VERIFY_KEYS:
-        ref = full_point.metrics[key]
-        expected = (reduced_point.metrics[key] - ref) / abs(ref)
-        assert model["errors"][key] == pytest.approx(expected, rel=1e-9, abs=1e-12), key
-    # one mode-count row; it is the default model itself (clamped-top 6 + 12)
-    assert len(report["modes"]) == 1
-    row = report["modes"][0]
-    assert (row["basis"], row["axial_modes"], row["torsional_modes"]) == ("clamped-top", 6, 12)
-    assert set(row["errors"]) == set(VERIFY_KEYS)
-    for key in VERIFY_KEYS:
-        assert row["errors"][key] == pytest.approx(model["errors"][key], rel=1e-9, abs=1e-12)
-    # time steps, finest first, change measured against the finest
-    steps = report["time_steps"]
-    assert [s["time_step"] for s in steps] == [5e-4, 1e-3]
-    assert all(s["change"][k] == 0.0 for k in VERIFY_KEYS for s in steps[:1])
-    coarse = steps[1]["metrics"]
-    _assert_metrics_close(reduced_point.metrics, coarse, rel=1e-12, skip=UNSTABLE)
-    text = drillopt.format_verify(report)
-    assert "| metric | full order | reduced | error |" in text
-    assert "| basis | axial | torsional |" in text
-    assert "within 1 %" in text
-
-
 # =============================================================================================
 # bad inputs
-
-BAD_CONFIG = [
-    ("string.drill_pipe_length", -1400.0),
-    ("string.inner_diameter", 0.12),  # == pipe_outer_diameter
-    ("string.inner_diameter", 0.13),
-    ("string.elements", 0),
-    ("model.torsional_modes", 121),  # > 120 elements
-    ("integration.time_step", 0.0),
-    ("integration.time_step", -1e-3),
-    ("integration.window_end", 100.5),  # > duration
-    ("uncertainty.bit_rock", 0.9),
-]
-
-
-def _raises_fast(fn, *names):
-    """``fn()`` raises InvalidParameterError naming ``names`` before any computation.
-
-    No timer decides this: the Monte Carlo calls below ask for 10^6 realizations (hours of
-    work), so raising at all shows that the check came first. The bound is only a guard
-    against a hang and is generous enough for a machine that is busy with something else.
-    """
-    t0 = time.perf_counter()
-    with pytest.raises(drillopt.InvalidParameterError) as info:
-        fn()
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 60.0, f"validation after {elapsed:.2f} s"
-    for name in names:
-        assert name in str(info.value), (name, str(info.value))
-    return info.value
-
-
-#: Realizations asked for by the validation tests: far more than could run before a timeout.
-_HOURS_OF_WORK = 1_000_000
 
 
 def test_invalid_parameter_error_is_value_error():
@@ -461,20 +314,9 @@ def test_invalid_parameter_error_is_value_error():
 @pytest.mark.parametrize(("field", "value"), BAD_CONFIG)
 def test_bad_config_rejected_before_running(field, value):
     cfg = Config.default().replace(**{field: value})  # engine ranges are the engine's
-    _raises_fast(lambda: drillopt.simulate(RPM, WOB_KN, cfg), field)
-    _raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, _HOURS_OF_WORK, 0, cfg), field)
-    _raises_fast(cfg.validate, field)
-
-
-@pytest.mark.parametrize(("field", "value"), BAD_CONFIG)
-def test_engine_validates_json(core, field, value):
-    section, key = field.split(".")
-    params = json.loads(Config.default().engine_json())
-    params[section][key] = value
-    text = json.dumps(params)
-    _raises_fast(lambda: core.simulate(text, RPM, FC), field)
-    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, _HOURS_OF_WORK, 0), field)
-    _raises_fast(lambda: core.validate(text), field)
+    raises_fast(lambda: drillopt.simulate(RPM, WOB_KN, cfg), field)
+    raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, HOURS_OF_WORK, 0, cfg), field)
+    raises_fast(cfg.validate, field)
 
 
 @pytest.mark.parametrize(
@@ -490,8 +332,8 @@ def test_engine_validates_json(core, field, value):
 )
 def test_bad_operating_point(rpm, wob, names):
     cfg = Config.default()
-    _raises_fast(lambda: drillopt.simulate(rpm, wob, cfg), *names)
-    _raises_fast(lambda: drillopt.monte_carlo(rpm, wob, 1000, 0, cfg), *names)
+    raises_fast(lambda: drillopt.simulate(rpm, wob, cfg), *names)
+    raises_fast(lambda: drillopt.monte_carlo(rpm, wob, 1000, 0, cfg), *names)
 
 
 @pytest.mark.parametrize(
@@ -499,21 +341,7 @@ def test_bad_operating_point(rpm, wob, names):
 )
 def test_bad_monte_carlo_arguments(kwargs, name):
     args = {"samples": 1000, "seed": 0, "config": Config.default(), **kwargs}
-    _raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, **args), name)
-
-
-def test_engine_rejects_bad_point_in_newtons(core):
-    text = Config.default().engine_json()
-    _raises_fast(lambda: core.simulate(text, 0.0, FC), "rpm")
-    _raises_fast(lambda: core.simulate(text, RPM, -1.0), "wob")
-    _raises_fast(lambda: core.monte_carlo(text, RPM, FC, 0, _HOURS_OF_WORK, 0, 0), "threads")
-
-
-@pytest.mark.parametrize(("section", "key"), [("model", "foo"), ("integration", "time_stepp")])
-def test_unknown_engine_key(core, section, key):
-    params = json.loads(Config.default().engine_json())
-    params[section][key] = 1.0
-    _raises_fast(lambda: core.validate(json.dumps(params)), f"{section}.{key}")
+    raises_fast(lambda: drillopt.monte_carlo(RPM, WOB_KN, **args), name)
 
 
 # =============================================================================================
@@ -638,47 +466,86 @@ def test_ctrl_c_interrupts_monte_carlo():
 
 
 # =============================================================================================
-# rainflow counting against the independent `rainflow` package
-
-ASTM = [-2.0, 1.0, -3.0, 5.0, -1.0, 3.0, -4.0, 4.0, -2.0]
+# labelled results
 
 
-def _pairs_core(core, series):
-    ranges, means, counts = core.rainflow_cycles(np.asarray(series, dtype=float))
-    assert ranges.shape == means.shape == counts.shape
-    return np.array(sorted(zip(ranges.tolist(), counts.tolist(), strict=True))).reshape(-1, 2)
+def _assert_self_describing(ds):
+    for name, var in {**ds.data_vars, **ds.coords}.items():
+        assert var.attrs.get("units"), f"{name} has no units"
+        assert var.attrs.get("long_name"), f"{name} has no long_name"
+    assert ds.attrs["drillopt_version"] == drillopt.__version__
+    assert ds.attrs["kernel"]
+    assert Config.from_toml_str(ds.attrs["config_toml"]) is not None
 
 
-def _pairs_reference(series):
-    import rainflow
+def test_simulation_to_xarray(reduced_point, tmp_path):
+    import xarray as xr
 
-    cycles = [(rng, count) for rng, _mean, count, _i, _j in rainflow.extract_cycles(series)]
-    return np.array(sorted(cycles)).reshape(-1, 2)
+    ds = reduced_point.to_xarray()
+    assert isinstance(ds, xr.Dataset)
+    _assert_self_describing(ds)
+    h = reduced_point.history
+    np.testing.assert_array_equal(ds["time"].values, h["time"])
+    assert ds["time"].attrs["units"] == "s"
+    np.testing.assert_array_equal(ds["bit_velocity"].values, h["rate_of_penetration"])
+    assert ds["von_mises_stress"].attrs["units"] == "Pa"
+    assert ds["von_mises_max"].attrs["units"] == "MPa"  # the metric, a scalar
+    assert ds["von_mises_max"].ndim == 0
+    assert float(ds["rate_of_penetration"]) == reduced_point.metrics["rate_of_penetration"]
+    assert ds["stick_slip_factor"].attrs["units"] == "1"
+    assert (ds.attrs["rpm"], ds.attrs["wob"], ds.attrs["wob_units"]) == (RPM, WOB_KN, "kN")
+    # a self-describing file: netCDF round trip keeps units and values
+    path = tmp_path / "run.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    back = xr.load_dataset(path, engine="h5netcdf")
+    _assert_self_describing(back)
+    xr.testing.assert_identical(back, ds)
 
 
-def test_rainflow_astm_example(core):
-    ranges, means, counts = core.rainflow_cycles(ASTM)
-    by_range: dict[float, float] = {}
-    for r, c in zip(ranges, counts, strict=True):
-        by_range[float(r)] = by_range.get(float(r), 0.0) + float(c)
-    assert by_range == pytest.approx({3.0: 0.5, 4.0: 1.5, 6.0: 0.5, 8.0: 1.0, 9.0: 0.5})
-    assert set(counts.tolist()) <= {0.5, 1.0}
-    a, b = _pairs_core(core, ASTM), _pairs_reference(ASTM)
-    assert a.shape == b.shape
-    np.testing.assert_allclose(a, b)
-    # means of the ASTM cycles: (max + min) / 2 of each reversal pair lie within the series
-    assert np.all((means >= min(ASTM)) & (means <= max(ASTM)))
+def test_monte_carlo_to_xarray(tmp_path):
+    import xarray as xr
+
+    mc = drillopt.monte_carlo(RPM, WOB_KN, 4, 7, short_config(), first=3, keep_bit_speed=2)
+    ds = mc.to_xarray()
+    _assert_self_describing(ds)
+    assert list(ds["realization"].values) == [3, 4, 5, 6]
+    assert ds["ok"].dtype == bool and bool(ds["ok"].all())
+    np.testing.assert_array_equal(ds["fatigue_damage"].values, mc.metrics["fatigue_damage"])
+    assert ds["von_mises_max"].attrs["units"] == "MPa"
+    assert ds["bit_speed"].dims == ("kept_realization", "time")
+    assert list(ds["kept_realization"].values) == [3, 4]
+    summary = json.loads(ds.attrs["summary"])
+    assert summary["J"]["value"] == pytest.approx(mc.summary["J"]["value"], rel=1e-15)
+    assert summary["quantiles"].keys() == mc.summary["quantiles"].keys()
+    assert json.loads(ds.attrs["failures"]) == []
+    assert int(ds.attrs["seed"]) == 7
+    path = tmp_path / "mc.nc"
+    ds.to_netcdf(path, engine="h5netcdf")
+    back = xr.load_dataset(path, engine="h5netcdf")
+    _assert_self_describing(back)
+    np.testing.assert_array_equal(back["ok"].values, ds["ok"].values)
 
 
-def test_rainflow_random_series(core):
-    rng = np.random.default_rng(0)
-    for i in range(20):
-        series = (
-            rng.normal(size=int(rng.integers(5, 400))).cumsum()
-            if i % 2
-            else rng.normal(size=int(rng.integers(5, 400)))
-        )
-        a, b = _pairs_core(core, series), _pairs_reference(series)
-        assert a.shape == b.shape, i
-        np.testing.assert_allclose(a, b, err_msg=f"series {i}")
-        assert a[:, 1].sum() == pytest.approx(b[:, 1].sum())
+# =============================================================================================
+# reproducibility across kernels
+
+
+def test_portable_kernel_matches_vector_kernel(core):
+    """The portable kernel and the vector (SIMD, FMA) kernel agree to 1e-9 at a regular point:
+    the FMA changes rounding, not the result (docs/architecture.md states the guarantee)."""
+    if not hasattr(core, "set_kernel"):
+        pytest.skip("this engine has no set_kernel() yet (the Rust branch adds it)")
+    cfg = Config.default()
+    try:
+        core.set_kernel("portable")
+        portable = drillopt.simulate(RPM, WOB_KN, cfg)
+        core.set_kernel("auto")
+        vector = drillopt.simulate(RPM, WOB_KN, cfg)
+    finally:
+        core.set_kernel("auto")
+    assert portable.provenance["kernel"] != "unknown"
+    assert portable.to_xarray().attrs["kernel"] == portable.provenance["kernel"]
+    for key, value in vector.metrics.items():
+        if key in ("wall_time_s", "newton_iterations_max"):
+            continue
+        assert portable.metrics[key] == pytest.approx(value, rel=1e-9, abs=1e-300), key

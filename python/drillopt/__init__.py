@@ -1,9 +1,11 @@
-"""drillopt: robust optimisation of the rate of penetration of a drill-string.
+"""drillopt: robust optimisation of the rate of penetration of a drill string.
 
 The method of Ritto, Soize & Sampaio (2010): an axial-torsional finite-element model of the
 string with its nonlinear bit-rock law, the nonparametric probabilistic model of uncertainties
 (SE+ random matrices), and the deterministic and robust (chance-constrained) choice of the top
-speed and weight on bit. The engine is written in Rust (:mod:`drillopt._core`).
+speed and weight on bit. The engine is written in Rust (:mod:`drillopt._core`); it is imported
+only by the functions that compute, so the configuration, the statistics, the units, the
+report and the study figures work without it.
 
 Public API (speeds in rev/min, weights on bit in kN)::
 
@@ -15,20 +17,20 @@ Public API (speeds in rev/min, weights on bit in kN)::
 
 from __future__ import annotations
 
-from . import _core
-from ._core import ConvergenceError, DrillError, InvalidParameterError, NumericalError
-from .config import Config
-from .engine import (
+import numpy as np
+
+from drillopt._version import VERSION as __version__
+from drillopt.api import (
     METRIC_UNITS,
     MonteCarloResult,
     SimulationResult,
-    format_verify,
+    check_operating_point,
     monte_carlo,
     simulate,
-    verify,
 )
-
-__version__: str = _core.__version__
+from drillopt.config import Config
+from drillopt.errors import ConvergenceError, DrillError, InvalidParameterError, NumericalError
+from drillopt.verify import format_verify, verify
 
 __all__ = [
     "METRIC_UNITS",
@@ -40,6 +42,7 @@ __all__ = [
     "NumericalError",
     "SimulationResult",
     "__version__",
+    "check_operating_point",
     "format_verify",
     "monte_carlo",
     "se_plus",
@@ -48,16 +51,29 @@ __all__ = [
 ]
 
 
-def se_plus(dim: int, dispersion: float, size: int = 1, seed: int = 0):
+def se_plus(dim: int, dispersion: float, size: int = 1, seed: int = 0) -> np.ndarray:
     """Samples of Soize's SE+ ensemble of random matrices (Appendix A of the paper).
 
-    Returns a float64 array ``(size, dim, dim)`` of symmetric positive-definite matrices
-    ``G = Lᵀ L`` with ``E[G] = I`` and dispersion ``δ = sqrt(E‖G - I‖²_F / dim)``
-    (Eq. 29) equal to ``dispersion``, which must lie in ``[0, sqrt((dim+1)/(dim+5)))``.
-    Sample ``s`` comes from stream ``s`` of ``seed`` (ChaCha8), so the first ``k`` samples do
-    not depend on ``size``.
+    Parameters
+    ----------
+    dim : int
+        Matrix size, >= 1.
+    dispersion : float
+        delta of Eq. 29, in ``[0, sqrt((dim+1)/(dim+5)))``.
+    size : int
+        Number of samples.
+    seed : int
+        Sample ``s`` comes from stream ``s`` of ``seed`` (ChaCha8), so the first ``k`` samples
+        do not depend on ``size``.
+
+    Returns
+    -------
+    ndarray, shape (size, dim, dim)
+        Symmetric positive-definite matrices ``G = L^T L`` with ``E[G] = I``.
     """
     for name, value, lo in (("dim", dim, 1), ("size", size, 0), ("seed", seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < lo:
             raise InvalidParameterError(f"{name}: must be an integer >= {lo}, got {value!r}")
-    return _core.se_plus(dim, float(dispersion), size, seed)
+    from drillopt.api import core
+
+    return core().se_plus(dim, float(dispersion), size, seed)

@@ -310,7 +310,7 @@ def _version() -> str:
 
 def _engine():
     # looked up at call time (sys.modules) so that tests can substitute a fake engine
-    return importlib.import_module("drillopt.engine")
+    return sys.modules.get("drillopt.engine") or importlib.import_module("drillopt.api")
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
