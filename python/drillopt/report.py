@@ -16,8 +16,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from drillopt import study_plots
 from drillopt.config import Config
+from drillopt.plot import study as study_plots
 from drillopt.study import CONSTRAINT_NAMES, PAPER_DETERMINISTIC, PAPER_ROBUST
 
 __all__ = ["KNOWN_CAUSES", "compare_with_paper", "write_report"]

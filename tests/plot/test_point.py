@@ -1,4 +1,5 @@
-"""Figures: synthetic results (no extension needed) and one real short simulation."""
+"""Figures of one run (drillopt.plot.point): synthetic results (no extension needed) and one
+real short simulation."""
 
 from __future__ import annotations
 
@@ -7,8 +8,11 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
+from matplotlib.figure import Figure
 
-from drillopt.plots import plot_monte_carlo, plot_simulation
+from drillopt.plot import point
+from drillopt.plot.montecarlo import plot_monte_carlo
+from drillopt.plot.point import plot_simulation
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 
@@ -94,27 +98,6 @@ def test_plot_simulation_uses_result_attributes(tmp_path):
     assert len(paths) == 4
 
 
-def test_plot_monte_carlo_synthetic(tmp_path):
-    paths = plot_monte_carlo(synthetic_monte_carlo(), tmp_path, rpm=100, wob=100)
-    assert_pngs(
-        paths,
-        {
-            "fig11_convergence.png",
-            "fig11_running_estimates.png",
-            "fig12_bit_speed_realizations.png",
-            "mc_histograms.png",
-        },
-        tmp_path,
-    )
-
-
-def test_plot_monte_carlo_without_bit_speed(tmp_path):
-    paths = plot_monte_carlo(synthetic_monte_carlo(keep=0), tmp_path)
-    names = {p.name for p in paths}
-    assert "fig12_bit_speed_realizations.png" not in names
-    assert "fig11_convergence.png" in names
-
-
 def test_no_pyplot_figures_leak(tmp_path):
     plot_simulation(synthetic_simulation(), tmp_path / "a")
     plot_monte_carlo(synthetic_monte_carlo(), tmp_path / "b")
@@ -127,20 +110,40 @@ def test_no_pyplot_figures_leak(tmp_path):
 
 
 def test_plot_real_simulation(core, short_config, tmp_path):
-    from drillopt.engine import simulate
+    from drillopt import simulate
 
     res = simulate(rpm=100, wob=100, config=short_config)
     paths = plot_simulation(res, tmp_path, rpm=100, wob=100, window=(1.0, 3.0))
     assert_pngs(paths, SIM_FILES, tmp_path)
 
 
-def test_plot_real_monte_carlo(core, short_config, tmp_path):
-    from drillopt.engine import monte_carlo
+def test_figures_are_returned_not_written(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    res = synthetic_simulation()
+    for draw in (point.bit_motion, point.bit_speed, point.force_on_bit, point.von_mises_stress):
+        fig = draw(res, rpm=100, wob=100, window=(1.0, 3.0))
+        assert isinstance(fig, Figure) and fig.axes
+    assert list(tmp_path.iterdir()) == []
 
-    res = monte_carlo(rpm=100, wob=100, samples=4, seed=3, config=short_config, keep_bit_speed=2)
-    paths = plot_monte_carlo(res, tmp_path, rpm=100, wob=100)
-    names = {p.name for p in paths}
-    assert {"fig11_convergence.png", "mc_histograms.png"} <= names
-    assert "fig12_bit_speed_realizations.png" in names
-    for p in paths:
-        assert p.read_bytes().startswith(PNG_MAGIC)
+
+def test_one_panel_functions_draw_into_ax():
+    fig = Figure()
+    axes = fig.subplots(1, 5)
+    res = synthetic_simulation()
+    for ax, draw in zip(
+        axes,
+        (
+            point.bit_displacement,
+            point.penetration_rate,
+            point.bit_speed,
+            point.force_on_bit,
+            point.von_mises_stress,
+        ),
+        strict=True,
+    ):
+        assert draw(res, ax=ax) is fig
+        assert ax.lines, draw.__name__
+    # Fig. 4 draws the top speed Omega = 2 pi rpm / 60 as a reference line
+    fig4 = point.bit_speed(res, rpm=120)
+    omega = [line.get_ydata()[0] for line in fig4.axes[0].lines if line.get_linestyle() == "--"]
+    assert omega and abs(omega[0] - 4 * np.pi) < 1e-12

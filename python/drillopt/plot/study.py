@@ -1,10 +1,12 @@
-"""The paper's study figures (Figs 7-10 deterministic, 13-16 robust) as PNG files.
+"""The paper's study figures: Figs 7-10 (deterministic problem) and 13-16 (robust problem).
 
 Every function takes the combined study Dataset (``study.nc``, see :mod:`drillopt.study`), a
-:class:`~drillopt.study.StudyResult`, or the path of a study directory / ``study.nc``. Only the
-initial grid points (``level == 0``) are drawn in the per-weight-on-bit line plots; the
-feasibility maps show every point, refinement points included. Matplotlib is used through
-:class:`matplotlib.figure.Figure` (Agg), never through pyplot.
+:class:`~drillopt.study.StudyResult`, or the path of a study directory / ``study.nc``, and
+returns the :class:`~matplotlib.figure.Figure` it drew on (one-panel figures take ``ax=``).
+:func:`plot_study` writes them all as PNG files. Only the initial grid points
+(``level == 0``) are drawn in the per-weight-on-bit line plots; the feasibility maps show
+every point, refinement points included. No engine is needed: a stored study re-renders
+anywhere.
 """
 
 from __future__ import annotations
@@ -14,14 +16,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from drillopt import stats
+from drillopt.plot._common import figure_of, new_axes, new_figure
+from drillopt.robust import FEASIBLE, INFEASIBLE, UNDECIDED
 
-__all__ = ["FIGURES", "as_dataset", "plot_study"]
-
-FEASIBLE, INFEASIBLE, UNDECIDED = 1, 0, 2
+__all__ = [
+    "FIGURES",
+    "as_dataset",
+    "constraint",
+    "convergence",
+    "feasibility",
+    "line_plot",
+    "objective",
+    "plot_study",
+]
 
 #: File names of the figures written by :func:`plot_study`, by key.
 FIGURES: dict[str, str] = {
@@ -80,14 +92,13 @@ def _wob_lines(ds, values, lows=None, highs=None):
         yield w, rpm[sel][order], values[sel][order], lo, hi
 
 
-def _new_fig(title: str, ylabel: str) -> tuple[Figure, Any]:
-    fig = Figure(figsize=(6.4, 4.6), layout="constrained")
-    ax = fig.subplots()
+def _new_ax(title: str, ylabel: str, ax: Axes | None) -> Axes:
+    ax = new_axes(ax, figsize=(6.4, 4.6))
     ax.set_title(title, fontsize=10)
     ax.set_xlabel(r"rotational speed at the top $\omega_{RPM}$ [RPM]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
-    return fig, ax
+    return ax
 
 
 def _spans_decades(*arrays) -> bool:
@@ -96,8 +107,24 @@ def _spans_decades(*arrays) -> bool:
     return v.size > 1 and v.max() / v.min() > 10.0
 
 
-def _line_plot(ds, values, title, ylabel, path, limit=None, lows=None, highs=None, log=None):
-    fig, ax = _new_fig(title, ylabel)
+def line_plot(
+    source: Any,
+    values: np.ndarray,
+    title: str,
+    ylabel: str,
+    *,
+    limit: float | None = None,
+    lows: np.ndarray | None = None,
+    highs: np.ndarray | None = None,
+    log: bool | None = None,
+    ax: Axes | None = None,
+) -> Figure:
+    """One value per design point versus omega_RPM, one line per weight on bit (grid points
+    only), with confidence intervals (``lows``, ``highs``; an open bound is an arrow) and a
+    dashed ``limit``. ``log=None`` picks a log scale when the values span more than a decade.
+    """
+    ds = as_dataset(source)
+    ax = _new_ax(title, ylabel, ax)
     open_bounds = False
     for i, (w, r, v, lo, hi) in enumerate(_wob_lines(ds, values, lows, highs)):
         m = _MARKERS[i % len(_MARKERS)]
@@ -135,13 +162,12 @@ def _line_plot(ds, values, title, ylabel, path, limit=None, lows=None, highs=Non
         title_note = "error bars: confidence intervals"
         ax.text(0.01, 0.01, title_note, transform=ax.transAxes, fontsize=7, color="0.4")
     ax.legend(handles, labels, fontsize=8)
-    fig.savefig(path, dpi=130)
-    return path
+    return figure_of(ax)
 
 
-def _map_plot(ds, status, j, optimum, title, path):
-    fig = Figure(figsize=(6.4, 5.6), layout="constrained")
-    ax = fig.subplots()
+def _map_plot(ds, status, optimum, title, ax: Axes | None) -> Figure:
+    ax = new_axes(ax, figsize=(6.4, 5.6))
+    fig = figure_of(ax)
     ax.set_title(title, fontsize=10)
     ax.set_xlabel(r"$\omega_{RPM}$ [RPM]")
     ax.set_ylabel(r"$f_c$ [kN]")
@@ -207,8 +233,7 @@ def _map_plot(ds, status, j, optimum, title, path):
     ax.set_ylim(wob.min() - pad_w, wob.max() + pad_w)
     ax.grid(True, alpha=0.3)
     fig.legend(fontsize=7, loc="outside lower center", ncol=2)
-    fig.savefig(path, dpi=130)
-    return path
+    return fig
 
 
 def _optimum(ds, which: str):
@@ -221,9 +246,14 @@ def _optimum(ds, which: str):
     )
 
 
-def _convergence_plot(ds, optimum, path):
+def convergence(source: Any) -> Figure | None:
     """Running J = E[R] (with CI) and running constraint quantiles (with CIs) versus n_s at the
-    robust optimum (or the point with the largest J if there is none)."""
+    robust optimum (or the point with the largest J if there is none); None without robust
+    results."""
+    ds = as_dataset(source)
+    if "J_robust" not in ds:
+        return None
+    optimum = _optimum(ds, "optimum_robust")
     if optimum is not None:
         sel = (np.asarray(ds.rpm.values) == optimum[0]) & (np.asarray(ds.wob.values) == optimum[1])
         i = int(np.nonzero(sel)[0][0])
@@ -237,8 +267,8 @@ def _convergence_plot(ds, optimum, path):
     ok = np.asarray(ds.ok.values[i]).astype(bool)
     level = float(ds.attrs.get("quantile_level", 0.9))
     conf = float(ds.attrs.get("confidence", 0.95))
-    fig = Figure(figsize=(10, 6.5), layout="constrained")
-    axes = fig.subplots(2, 2).ravel()
+    fig, grid = new_figure(2, 2, figsize=(10, 6.5))
+    axes = grid.ravel()
     fig.suptitle(f"Monte Carlo convergence at the {where}", fontsize=10)
     panels = [
         ("rate_of_penetration", "J = E[R] [m/s]", None),
@@ -272,8 +302,107 @@ def _convergence_plot(ds, optimum, path):
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.savefig(path, dpi=120)
-    return path
+    return fig
+
+
+def _problem(robust: bool) -> tuple[str, str, str]:
+    return (
+        ("robust", "feasible_robust", "optimum_robust")
+        if robust
+        else (
+            "deterministic",
+            "feasible_deterministic",
+            "optimum_deterministic",
+        )
+    )
+
+
+def objective(source: Any, *, robust: bool = False, ax: Axes | None = None) -> Figure:
+    """Fig. 7 (deterministic J = R) or Fig. 13 (robust J = E[R] with its confidence
+    interval) versus omega_RPM, one line per weight on bit."""
+    ds = as_dataset(source)
+    if not robust:
+        return line_plot(
+            ds,
+            np.asarray(ds.J_deterministic.values, float),
+            "Fig. 7 - deterministic: $J^{det}$ = R versus $\\omega_{RPM}$",
+            r"$J^{det}$ [m/s]",
+            log=False,
+            ax=ax,
+        )
+    conf = f"{100 * float(ds.attrs.get('confidence', 0.95)):g}%"
+    return line_plot(
+        ds,
+        np.asarray(ds.J_robust.values, float),
+        f"Fig. 13 - robust: J = E[R] with {conf} CI",
+        "J [m/s]",
+        lows=np.asarray(ds.J_robust_low.values, float),
+        highs=np.asarray(ds.J_robust_high.values, float),
+        log=False,
+        ax=ax,
+    )
+
+
+_CONSTRAINT_TITLES = {
+    # name: (deterministic title, robust title, symbol, log scale)
+    "stick_slip_factor": (
+        "Fig. 8 - deterministic: stick-slip factor ss",
+        "Fig. 14 - robust: stick-slip quantile",
+        ("ss [-]", "S"),
+        False,
+    ),
+    "fatigue_damage": (
+        "Fig. 9 - deterministic: fatigue damage d",
+        "Fig. 15 - robust: damage quantile",
+        ("d [-]", "D"),
+        None,
+    ),
+    "von_mises_max": (
+        "deterministic: maximum von Mises stress",
+        "robust: von Mises quantile",
+        (r"$\sigma_{max}$ [MPa]", r"\sigma"),
+        False,
+    ),
+}
+
+
+def constraint(source: Any, name: str, *, robust: bool = False, ax: Axes | None = None) -> Figure:
+    """One constraint versus omega_RPM with its limit: the deterministic value (Figs 8, 9 and
+    the stress) or the ``1 - risk`` quantile with its confidence interval (Figs 14, 15 and the
+    stress). ``name`` is a constrained metric (:data:`drillopt.robust.CONSTRAINT_NAMES`)."""
+    ds = as_dataset(source)
+    det_title, rob_title, (det_label, symbol), log = _CONSTRAINT_TITLES[name]
+    if not robust:
+        values = _constraint(ds, "det_constraint", name)
+        return line_plot(ds, values, det_title, det_label, limit=_limit(ds, name), log=log, ax=ax)
+    lvl = float(ds.attrs.get("quantile_level", 0.9))
+    pct = rf"{100 * lvl:g}\%"  # inside mathtext
+    conf = f"{100 * float(ds.attrs.get('confidence', 0.95)):g}%"
+    unit = " [MPa]" if name == "von_mises_max" else " [-]"
+    return line_plot(
+        ds,
+        _constraint(ds, "q_value", name),
+        f"{rob_title} with {conf} CI",
+        f"${symbol}_{{{pct}}}${unit}",
+        limit=_limit(ds, name),
+        lows=_constraint(ds, "q_low", name),
+        highs=_constraint(ds, "q_high", name),
+        log=log,
+        ax=ax,
+    )
+
+
+def feasibility(source: Any, *, robust: bool = False, ax: Axes | None = None) -> Figure:
+    """Fig. 10 (deterministic) or Fig. 16 (robust): the feasibility map over (omega_RPM, f_c)
+    with the optimum circled (crossed: infeasible, ?: undecided)."""
+    ds = as_dataset(source)
+    _, status, opt = _problem(robust)
+    title = (
+        "Fig. 16 - robust problem: best point (circle), crossed infeasible, ? undecided"
+        if robust
+        else "Fig. 10 - deterministic problem: best point (circle), crossed points infeasible"
+    )
+    return _map_plot(ds, np.asarray(ds[status].values), _optimum(ds, opt), title, ax)
 
 
 def plot_study(source: Any, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
@@ -284,96 +413,26 @@ def plot_study(source: Any, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
     ds = as_dataset(source)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    paths: dict[str, Path] = {}
-
-    def p(key: str) -> Path:
-        return out / FIGURES[key]
-
     ss, dmg, vm = "stick_slip_factor", "fatigue_damage", "von_mises_max"
-    jdet = np.asarray(ds.J_deterministic.values, float)
-    paths["fig07"] = _line_plot(
-        ds,
-        jdet,
-        "Fig. 7 - deterministic: $J^{det}$ = R versus "
-        r"$\omega_{RPM}$",
-        r"$J^{det}$ [m/s]",
-        p("fig07"),
-        log=False,
-    )
-    paths["fig08"] = _line_plot(
-        ds,
-        _constraint(ds, "det_constraint", ss),
-        "Fig. 8 - deterministic: stick-slip factor ss",
-        "ss [-]",
-        p("fig08"),
-        limit=_limit(ds, ss),
-        log=False,
-    )
-    paths["fig09"] = _line_plot(
-        ds,
-        _constraint(ds, "det_constraint", dmg),
-        "Fig. 9 - deterministic: fatigue damage d",
-        "d [-]",
-        p("fig09"),
-        limit=_limit(ds, dmg),
-    )
-    paths["stress_det"] = _line_plot(
-        ds,
-        _constraint(ds, "det_constraint", vm),
-        "deterministic: maximum von Mises stress",
-        r"$\sigma_{max}$ [MPa]",
-        p("stress_det"),
-        limit=_limit(ds, vm),
-        log=False,
-    )
-    paths["fig10"] = _map_plot(
-        ds,
-        np.asarray(ds.feasible_deterministic.values),
-        jdet,
-        _optimum(ds, "optimum_deterministic"),
-        "Fig. 10 - deterministic problem: best point (circle), crossed points infeasible",
-        p("fig10"),
-    )
-    if "J_robust" not in ds:
-        return paths
-    lvl = float(ds.attrs.get("quantile_level", 0.9))
-    pct = rf"{100 * lvl:g}\%"  # inside mathtext
-    conf = f"{100 * float(ds.attrs.get('confidence', 0.95)):g}%"
-    paths["fig13"] = _line_plot(
-        ds,
-        np.asarray(ds.J_robust.values, float),
-        f"Fig. 13 - robust: J = E[R] with {conf} CI",
-        "J [m/s]",
-        p("fig13"),
-        lows=np.asarray(ds.J_robust_low.values, float),
-        highs=np.asarray(ds.J_robust_high.values, float),
-        log=False,
-    )
-    for key, name, title, ylabel, log in (
-        ("fig14", ss, "Fig. 14 - robust: stick-slip quantile", f"$S_{{{pct}}}$ [-]", False),
-        ("fig15", dmg, "Fig. 15 - robust: damage quantile", f"$D_{{{pct}}}$ [-]", None),
-        ("stress_robust", vm, "robust: von Mises quantile", rf"$\sigma_{{{pct}}}$ [MPa]", False),
-    ):
-        paths[key] = _line_plot(
-            ds,
-            _constraint(ds, "q_value", name),
-            f"{title} with {conf} CI",
-            ylabel,
-            p(key),
-            limit=_limit(ds, name),
-            lows=_constraint(ds, "q_low", name),
-            highs=_constraint(ds, "q_high", name),
-            log=log,
+    figures: dict[str, Figure | None] = {
+        "fig07": objective(ds),
+        "fig08": constraint(ds, ss),
+        "fig09": constraint(ds, dmg),
+        "stress_det": constraint(ds, vm),
+        "fig10": feasibility(ds),
+    }
+    if "J_robust" in ds:
+        figures.update(
+            fig13=objective(ds, robust=True),
+            fig14=constraint(ds, ss, robust=True),
+            fig15=constraint(ds, dmg, robust=True),
+            stress_robust=constraint(ds, vm, robust=True),
+            fig16=feasibility(ds, robust=True),
+            convergence=convergence(ds),
         )
-    paths["fig16"] = _map_plot(
-        ds,
-        np.asarray(ds.feasible_robust.values),
-        np.asarray(ds.J_robust.values, float),
-        _optimum(ds, "optimum_robust"),
-        "Fig. 16 - robust problem: best point (circle), crossed infeasible, ? undecided",
-        p("fig16"),
-    )
-    conv = _convergence_plot(ds, _optimum(ds, "optimum_robust"), p("convergence"))
-    if conv is not None:
-        paths["convergence"] = conv
+    paths: dict[str, Path] = {}
+    for key, fig in figures.items():
+        if fig is not None:
+            paths[key] = out / FIGURES[key]
+            fig.savefig(paths[key], dpi=120 if key == "convergence" else 130)
     return paths
