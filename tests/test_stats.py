@@ -195,3 +195,80 @@ def test_running_mean_and_quantile():
     assert math.isnan(mlo[0])
     ref = stats.mean_ci(x)
     assert (m[-1], mlo[-1], mhi[-1]) == pytest.approx(ref)
+
+
+# ------------------------------------------------------------------ against scipy.stats
+scipy_stats = pytest.importorskip("scipy.stats")
+
+
+@pytest.mark.parametrize("q", [0.6, 0.9, 0.95, 0.975, 0.995])
+def test_student_t_against_scipy(q):
+    for df in (1, 2, 3, 4, 7, 10, 29, 30, 99, 500, 999, 1000, 5000, 1e5):
+        assert stats.student_t_ppf(q, df) == pytest.approx(scipy_stats.t.ppf(q, df), rel=1e-10)
+        assert stats.student_t_ppf(1 - q, df) == pytest.approx(
+            scipy_stats.t.ppf(1 - q, df), rel=1e-10
+        )
+        for t in (-3.0, 0.3, 2.0, 6.0):
+            assert stats.student_t_cdf(t, df) == pytest.approx(
+                scipy_stats.t.cdf(t, df), rel=1e-10, abs=1e-300
+            )
+    df = np.arange(1, 10_001, dtype=float)
+    np.testing.assert_allclose(stats.student_t_ppf_array(q, df), scipy_stats.t.ppf(q, df), 1e-11)
+
+
+def test_binomial_tails_against_scipy():
+    rng = np.random.default_rng(11)
+    for _ in range(300):
+        n = int(rng.integers(1, 5000))
+        p = float(rng.uniform(0.01, 0.99))
+        k = int(rng.integers(-1, n + 2))
+        assert stats.binom_cdf(k, n, p) == pytest.approx(
+            scipy_stats.binom.cdf(k, n, p), rel=1e-9, abs=1e-300
+        )
+        assert stats.binom_sf(k, n, p) == pytest.approx(
+            scipy_stats.binom.sf(k - 1, n, p), rel=1e-9, abs=1e-300
+        )
+
+
+@pytest.mark.parametrize(("level", "confidence"), [(0.9, 0.95), (0.5, 0.9), (0.99, 0.95)])
+def test_order_statistic_ranks_against_scipy(level, confidence):
+    """r is the largest rank with P(B <= r - 1) <= tail, s the smallest with P(B >= s) <= tail,
+    B ~ Binomial(n, level), evaluated with scipy."""
+    tail = (1 - confidence) / 2
+    for n in (1, 3, 10, 29, 30, 100, 101, 250, 1000, 4000):
+        cdf = scipy_stats.binom.cdf(np.arange(n), n, level)  # P(B <= k), k = 0..n-1
+        ok = np.nonzero(cdf <= tail)[0]
+        r = int(ok[-1]) + 1 if ok.size else 0
+        sf = scipy_stats.binom.sf(np.arange(n + 1) - 1, n, level)  # P(B >= k), k = 0..n
+        ok = np.nonzero(sf[1:] <= tail)[0]
+        s = int(ok[0]) + 1 if ok.size else n + 1
+        assert stats.quantile_ci_ranks(n, level, confidence) == (r, s), n
+
+
+@pytest.mark.parametrize(("level", "confidence"), [(0.9, 0.95), (0.5, 0.9), (0.1, 0.99)])
+def test_running_ranks_are_the_ranks_of_each_prefix(level, confidence):
+    q, r, s = stats.running_quantile_ci_ranks(1500, level, confidence)
+    for m in range(1, 1501):
+        assert (r[m - 1], s[m - 1]) == stats.quantile_ci_ranks(m, level, confidence), m
+    sizes = np.arange(1, 1501)
+    np.testing.assert_array_equal(q, np.maximum(1, np.ceil(np.round(sizes * level, 9))))
+
+
+def test_running_intervals_against_direct_intervals():
+    x = np.random.default_rng(8).lognormal(size=400)
+    v, lo, hi = stats.running_quantile_ci(x, 0.9, 0.95)
+    m, mlo, mhi = stats.running_mean_ci(x, 0.95)
+    for k in (0, 1, 5, 28, 29, 99, 399):
+        assert (v[k], lo[k], hi[k]) == stats.quantile_ci(x[: k + 1], 0.9, 0.95)
+        ref = stats.mean_ci(x[: k + 1], 0.95)
+        np.testing.assert_allclose((m[k], mlo[k], mhi[k]), ref, rtol=1e-12)
+
+
+def test_stats_imports_numpy_only():
+    import subprocess
+    import sys
+
+    code = "import sys; import drillopt.stats; print('scipy' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"

@@ -42,8 +42,10 @@ __all__ = [
     "running_mean_ci",
     "running_quantile",
     "running_quantile_ci",
+    "running_quantile_ci_ranks",
     "student_t_cdf",
     "student_t_ppf",
+    "student_t_ppf_array",
 ]
 
 QUANTILE_METHOD = "inverted_cdf"
@@ -127,8 +129,17 @@ def binom_cdf(k: int, n: int, p: float) -> float:
 
 
 def binom_sf(k: int, n: int, p: float) -> float:
-    """P(B >= k) for B ~ Binomial(n, p) (note: ``>=``, not ``>``)."""
-    return 1.0 - binom_cdf(k - 1, n, p) if k > 0 else 1.0
+    """P(B >= k) for B ~ Binomial(n, p) (note: ``>=``, not ``>``); the upper tail is summed
+    directly in log space, so it keeps its relative precision far from the mean."""
+    n, p = _check_binom(n, p)
+    k = math.ceil(k)
+    if k <= 0:
+        return 1.0
+    if k > n or p == 0.0:
+        return 0.0
+    if p == 1.0 or k <= n * p:
+        return 1.0 - binom_cdf(k - 1, n, p)
+    return float(min(1.0, np.exp(np.logaddexp.reduce(_binom_logpmf(n, p)[k:]))))
 
 
 # --------------------------------------------------------------------------------------------
@@ -283,6 +294,92 @@ def coverage_probability(n: int, level: float, r: int, s: int) -> float:
 
 
 # --------------------------------------------------------------------------------------------
+# vectorised Student t quantiles (the running intervals)
+
+_LGAMMA = np.vectorize(math.lgamma, otypes=[np.float64])
+
+
+def _betainc_array(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Regularised incomplete beta ``I_x(a, b)`` element by element: the continued fraction
+    of :func:`_betacf` (modified Lentz) on whole arrays, each element iterated until its own
+    convergence."""
+    a, b, x = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (a, b, x)))
+    out = np.where(x <= 0.0, 0.0, 1.0)
+    inside = (x > 0.0) & (x < 1.0)
+    if not inside.any():
+        return out
+    a, b, x = a[inside], b[inside], x[inside]
+    swap = x >= (a + 1.0) / (a + b + 2.0)
+    aa, bb, xx = np.where(swap, b, a), np.where(swap, a, b), np.where(swap, 1.0 - x, x)
+    tiny = 1e-300
+    qab, qap, qam = aa + bb, aa + 1.0, aa - 1.0
+    c = np.ones_like(xx)
+    d = 1.0 - qab * xx / qap
+    d = 1.0 / np.where(np.abs(d) < tiny, tiny, d)
+    h = d.copy()
+    active = np.ones(xx.shape, dtype=bool)
+    for m in range(1, 10000):
+        m2 = 2 * m
+        for num in (
+            m * (bb - m) * xx / ((qam + m2) * (aa + m2)),
+            -(aa + m) * (qab + m) * xx / ((aa + m2) * (qap + m2)),
+        ):
+            d_new = 1.0 + num * d
+            d_new = 1.0 / np.where(np.abs(d_new) < tiny, tiny, d_new)
+            c_new = 1.0 + num / c
+            c_new = np.where(np.abs(c_new) < tiny, tiny, c_new)
+            delta = d_new * c_new
+            d = np.where(active, d_new, d)
+            c = np.where(active, c_new, c)
+            h = np.where(active, h * delta, h)
+        active &= np.abs(delta - 1.0) >= 1e-15
+        if not active.any():
+            break
+    lbt = _LGAMMA(qab) - _LGAMMA(aa) - _LGAMMA(bb) + aa * np.log(xx) + bb * np.log1p(-xx)
+    front = np.exp(lbt) * h / aa
+    out[inside] = np.where(swap, 1.0 - front, front)
+    return out
+
+
+def student_t_ppf_array(q: float, df: np.ndarray) -> np.ndarray:
+    """Student-t quantiles ``t_{df}(q)`` for an array of degrees of freedom (``q`` in
+    ``[0.5, 1)``), to about 1e-11 relative (enough for plots; :func:`student_t_ppf`
+    is the reference).
+
+    Newton's method on the upper tail ``0.5 I_{df/(df+t^2)}(df/2, 1/2)`` from the
+    Cornish-Fisher expansion (Abramowitz & Stegun 26.7.5), exact closed forms for
+    ``df = 1, 2``; above ``df = 1000`` the four-term expansion itself is exact to rounding.
+    """
+    q = _check_prob("q", q)
+    if q < 0.5:
+        raise ValueError(f"q must be in [0.5, 1), got {q!r}")
+    nu = np.asarray(df, dtype=np.float64)
+    z = NormalDist().inv_cdf(q)
+    g1 = (z**3 + z) / 4
+    g2 = (5 * z**5 + 16 * z**3 + 3 * z) / 96
+    g3 = (3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / 384
+    g4 = (79 * z**9 + 776 * z**7 + 1482 * z**5 - 1920 * z**3 - 945 * z) / 92160
+    with np.errstate(divide="ignore"):
+        t = z + g1 / nu + g2 / nu**2 + g3 / nu**3 + g4 / nu**4
+    t = np.where(nu == 1.0, math.tan(math.pi * (q - 0.5)), t)
+    t = np.where(nu == 2.0, (2 * q - 1) / math.sqrt(2 * q * (1 - q)), t)
+    polish = (nu > 2.0) & (nu < 1000.0)
+    if polish.any() and q > 0.5:
+        v = nu[polish]
+        tv = t[polish]
+        log_norm = _LGAMMA(0.5 * (v + 1)) - _LGAMMA(0.5 * v) - 0.5 * np.log(v * math.pi)
+        for _ in range(6):
+            tail = 0.5 * _betainc_array(0.5 * v, 0.5, v / (v + tv * tv))
+            pdf = np.exp(log_norm - 0.5 * (v + 1) * np.log1p(tv * tv / v))
+            step = (tail - (1.0 - q)) / pdf
+            tv = tv + step
+            if np.all(np.abs(step) <= 1e-15 * np.abs(tv)):
+                break
+        t[polish] = tv
+    return np.where(q == 0.5, 0.0, t)
+
+
+# --------------------------------------------------------------------------------------------
 # running estimates (convergence plots)
 
 
@@ -293,54 +390,108 @@ def running_mean(x) -> np.ndarray:
 
 
 def running_mean_ci(x, confidence: float = 0.95) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Running :func:`mean_ci`: three arrays ``(mean, low, high)``, NaN bounds at ``k = 0``."""
+    """Running :func:`mean_ci`: three arrays ``(mean, low, high)``, NaN bounds at ``k = 0``.
+
+    Vectorised: the t quantiles of every prefix come from :func:`student_t_ppf_array`.
+    """
+    confidence = _check_prob("confidence", confidence)
     a = _sample(x)
     n = a.size
     k = np.arange(1, n + 1, dtype=np.float64)
     m = np.cumsum(a) / k
-    # Welford-free but stable enough: variance from shifted sums
-    shift = a[0]
-    d = a - shift
+    # variance from sums shifted by the first value (stable for a sample far from zero)
+    d = a - a[0]
     s1 = np.cumsum(d)
     s2 = np.cumsum(d * d)
     with np.errstate(invalid="ignore", divide="ignore"):
         var = (s2 - s1 * s1 / k) / (k - 1.0)
     var = np.maximum(var, 0.0)
-    tq = np.array(
-        [math.nan] + [student_t_ppf(0.5 * (1.0 + confidence), j - 1) for j in range(2, n + 1)]
-    )
+    tq = np.full(n, math.nan)
+    if n > 1:
+        tq[1:] = student_t_ppf_array(0.5 * (1.0 + confidence), k[1:] - 1.0)
     with np.errstate(invalid="ignore"):
         half = tq * np.sqrt(var / k)
     return m, m - half, m + half
+
+
+def running_quantile_ci_ranks(
+    n: int, level: float, confidence: float = 0.95
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The ranks of :func:`quantile_ci_ranks` and of the point estimate for every sample size
+    ``m = 1 .. n``: three int arrays ``(q, r, s)``, in O(n).
+
+    From ``m`` to ``m + 1`` each rank grows by 0 or 1 (``B_{m+1} = B_m + Bernoulli``), so
+    only the binomial probability at the next candidate rank is needed, and it follows from
+    the one at ``m`` by the recurrences ``P(B_{m+1} <= j) = P(B_m <= j) - p P(B_m = j)`` and
+    ``P(B_{m+1} = j) = P(B_m = j) (1 - p) (m + 1) / (m + 1 - j)``.
+    """
+    level = _check_prob("level", level)
+    confidence = _check_prob("confidence", confidence)
+    n = int(n)
+    p, tail = level, 0.5 * (1.0 - confidence)
+    sizes = np.arange(1, n + 1)
+    ranks_q = np.maximum(1, np.ceil(np.round(sizes * level, 9)).astype(np.int64))
+    ranks_r = np.empty(n, dtype=np.int64)
+    ranks_s = np.empty(n, dtype=np.int64)
+    # lower bound: j = r is the next candidate, G = P(B_m <= j), P = P(B_m = j)
+    j, big_g, pj = 0, 1.0 - p, 1.0 - p
+    # upper bound: s, H = P(B_m >= s), Q = P(B_m = s - 1)
+    if p <= tail:
+        s, big_h, qs = 1, p, 1.0 - p
+    else:
+        s, big_h, qs = 2, 0.0, p
+    for m in range(1, n + 1):
+        if m > 1:  # from m - 1 to m
+            big_g -= p * pj
+            pj *= (1.0 - p) * m / (m - j)
+            big_h += p * qs
+            qs *= (1.0 - p) * m / (m + 1 - s)
+            if big_h > tail:
+                qs *= p * (m + 1 - s) / (s * (1.0 - p))  # P(B_m = s)
+                big_h -= qs
+                s += 1
+        if j <= m - 1 and big_g <= tail:  # rank j joins: r = j + 1
+            pj *= p * (m - j) / ((j + 1) * (1.0 - p))
+            big_g += pj
+            j += 1
+        ranks_r[m - 1] = j
+        ranks_s[m - 1] = s
+    return ranks_q, ranks_r, ranks_s
+
+
+def _running_order_statistics(a: np.ndarray, ranks: list[np.ndarray]) -> list[np.ndarray]:
+    """``out[i][k]`` = the ``ranks[i][k]``-th smallest of ``a[: k + 1]`` (1-based; rank 0 is
+    ``-inf`` and rank ``k + 2`` is ``+inf``)."""
+    n = a.size
+    outs = [np.empty(n) for _ in ranks]
+    cols = [r.tolist() for r in ranks]
+    srt: list[float] = []
+    for k, v in enumerate(a.tolist()):
+        bisect.insort(srt, v)
+        for out, col in zip(outs, cols, strict=True):
+            rank = col[k]
+            out[k] = -math.inf if rank < 1 else (math.inf if rank > k + 1 else srt[rank - 1])
+    return outs
 
 
 def running_quantile(x, level: float) -> np.ndarray:
     """``out[k] = quantile(x[: k + 1], level)`` with the ``inverted_cdf`` definition."""
     level = _check_prob("level", level)
     a = _sample(x)
-    out = np.empty(a.size)
-    srt: list[float] = []
-    for k, v in enumerate(a):
-        bisect.insort(srt, float(v))
-        m = k + 1
-        out[k] = srt[_quantile_rank(m, level) - 1]
-    return out
+    sizes = np.arange(1, a.size + 1)
+    ranks = np.maximum(1, np.ceil(np.round(sizes * level, 9)).astype(np.int64))
+    return _running_order_statistics(a, [ranks])[0]
 
 
 def running_quantile_ci(
     x, level: float, confidence: float = 0.95
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Running :func:`quantile_ci`: three arrays ``(value, low, high)``."""
-    level = _check_prob("level", level)
+    """Running :func:`quantile_ci`: three arrays ``(value, low, high)``.
+
+    The ranks come from :func:`running_quantile_ci_ranks` (O(n)); the order statistics of
+    every prefix from one sorted list (``bisect.insort``, C memmoves).
+    """
     a = _sample(x)
-    n = a.size
-    val, lo, hi = np.empty(n), np.empty(n), np.empty(n)
-    srt: list[float] = []
-    for k, v in enumerate(a):
-        bisect.insort(srt, float(v))
-        m = k + 1
-        r, s = quantile_ci_ranks(m, level, confidence)
-        val[k] = srt[_quantile_rank(m, level) - 1]
-        lo[k] = srt[r - 1] if r >= 1 else -math.inf
-        hi[k] = srt[s - 1] if s <= m else math.inf
+    q, r, s = running_quantile_ci_ranks(a.size, level, confidence)
+    val, lo, hi = _running_order_statistics(a, [q, r, s])
     return val, lo, hi
