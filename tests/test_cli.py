@@ -1,13 +1,18 @@
 """The ``drillopt`` command line: flags to config, JSON output, errors, plots.
 
-The first part replaces ``drillopt.engine`` / ``drillopt.study`` by fakes (no extension needed)
-to check the plumbing; the second part runs the real engine on a 3 s simulation.
+The first part replaces the functions of ``drillopt.api`` / ``drillopt.verify`` and the module
+``drillopt.study`` by fakes (no extension needed) to check the plumbing; the second part runs
+the real engine on a 3 s simulation; the last re-renders a stored study with the engine's
+import blocked.
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
+import os
+import shutil
 import subprocess
 import sys
 import types
@@ -16,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drillopt.cli import METRIC_UNITS, main
+import drillopt
+from drillopt.cli import EXIT_STATUSES, METRIC_UNITS, main
 from drillopt.config import Config
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -61,10 +67,6 @@ def test_documented_units_cover_metrics():
 # --------------------------------------------------------------------------------------------
 
 
-class FakeDrillError(ArithmeticError):
-    """Stands for drillopt._core.DrillError (not a ValueError)."""
-
-
 def fake_metrics() -> dict[str, float]:
     m = {k: 1.0 for k in DOCUMENTED_METRICS}
     m["fatigue_damage"] = math.nan
@@ -75,7 +77,6 @@ def fake_metrics() -> dict[str, float]:
 def fake_engine(monkeypatch):
     calls: dict[str, dict] = {}
     behaviour: dict[str, BaseException | None] = {"raise": None}
-    mod = types.ModuleType("drillopt.engine")
 
     def maybe_raise():
         if behaviour["raise"] is not None:
@@ -130,12 +131,12 @@ def fake_engine(monkeypatch):
     def format_verify(report):
         return "VERIFY REPORT ok=" + str(report.ok)
 
-    mod.simulate, mod.monte_carlo = simulate, monte_carlo
-    mod.verify, mod.format_verify = verify, format_verify
-    monkeypatch.setitem(sys.modules, "drillopt.engine", mod)
-    fake_core = types.ModuleType("drillopt._core")
-    fake_core.DrillError = FakeDrillError
-    monkeypatch.setitem(sys.modules, "drillopt._core", fake_core)
+    api = importlib.import_module("drillopt.api")
+    verify_module = importlib.import_module("drillopt.verify")  # drillopt.verify is the function
+    monkeypatch.setattr(api, "simulate", simulate)
+    monkeypatch.setattr(api, "monte_carlo", monte_carlo)
+    monkeypatch.setattr(verify_module, "verify", verify)
+    monkeypatch.setattr(verify_module, "format_verify", format_verify)
     return types.SimpleNamespace(calls=calls, behaviour=behaviour)
 
 
@@ -284,7 +285,10 @@ def test_optimize_defaults(fake_study):
     ("error", "code"),
     [
         (ValueError("integration.time_step must be > 0"), 2),
-        (FakeDrillError("Newton did not converge at t = 1.2 s"), 2),
+        (drillopt.InvalidParameterError("integration.time_step: must be > 0"), 2),
+        (drillopt.ConvergenceError("Newton did not converge at t = 1.2 s"), 3),
+        (drillopt.NumericalError("eigen decomposition failed"), 4),
+        (ImportError("no engine", name="drillopt._core"), 1),
         (KeyboardInterrupt(), 130),
     ],
 )
@@ -293,8 +297,17 @@ def test_engine_errors_exit_codes(fake_engine, capsys, error, code):
     assert main(["simulate", "--rpm", "100", "--wob", "100"]) == code
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    if code == 2:
+    assert code in EXIT_STATUSES
+    if code != 130:
         assert str(error) in err
+
+
+def test_help_documents_exit_statuses(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "exit statuses" in out
+    for code in EXIT_STATUSES:
+        assert f"  {code} " in out
 
 
 def test_unexpected_errors_propagate(fake_engine):
@@ -345,17 +358,36 @@ def test_python_side_range_error(capsys):
     assert "limits.risk" in err and "< 1.0" in err
 
 
-@pytest.mark.parametrize(("flag", "value"), [("--rpm", "-5"), ("--wob", "0"), ("--rpm", "nan")])
-def test_bad_operating_point(capsys, flag, value):
+@pytest.mark.parametrize(
+    ("flag", "value", "expected"),
+    [
+        ("--rpm", "-5", "rpm: must be in (0, 1000] rev/min"),
+        ("--wob", "-1", "wob: must be in [0, 10000] kN"),
+        ("--wob", "1e6", "wob: must be in [0, 10000] kN"),  # a weight in N by mistake
+        ("--rpm", "nan", "rpm: must be in"),
+    ],
+)
+def test_bad_operating_point(capsys, flag, value, expected):
+    """The CLI's operating-point check is the API's (drillopt.check_operating_point)."""
     argv = {"--rpm": "100", "--wob": "100"}
     argv[flag] = value
-    err = run_bad(["simulate", "--rpm", argv["--rpm"], "--wob", argv["--wob"]], capsys)
-    assert flag in err
+    for cmd in ("simulate", "mc", "verify"):
+        err = run_bad([cmd, "--rpm", argv["--rpm"], "--wob", argv["--wob"]], capsys)
+        assert expected in err
+    with pytest.raises(drillopt.InvalidParameterError) as info:
+        drillopt.check_operating_point(float(argv["--rpm"]), float(argv["--wob"]))
+    assert expected in str(info.value)
+
+
+def test_negative_axial_modes_message(capsys):
+    err = run_bad(["simulate", "--rpm", "100", "--wob", "100", "--axial-modes", "-3"], capsys)
+    assert "model.axial_modes: must be an integer >= 0, got -3" in err
+    assert "line" not in err and "column" not in err
 
 
 def test_bad_samples(capsys):
     err = run_bad(["mc", "--rpm", "100", "--wob", "100", "--samples", "0"], capsys)
-    assert "--samples" in err
+    assert "samples: must be an integer >= 1" in err
 
 
 def test_missing_config_file(tmp_path, capsys):
@@ -474,8 +506,52 @@ def test_engine_rejects_window_real(core, short_toml, capsys):
     assert "window_end" in err or "duration" in err
 
 
-def test_units_agree_with_engine(core):
-    from drillopt.engine import METRIC_UNITS as ENGINE_UNITS
+def test_real_metrics_have_documented_units(core, short_config):
+    result = drillopt.simulate(100, 100, short_config)
+    assert set(result.metrics) == set(METRIC_UNITS)
 
-    for key, unit in METRIC_UNITS.items():
-        assert ENGINE_UNITS.get(key) == unit, key
+
+# --------------------------------------------------------------------------------------------
+# drillopt report: a stored study re-rendered without the engine
+# --------------------------------------------------------------------------------------------
+
+_BLOCKED = (
+    "import sys; sys.modules['drillopt._core'] = None; "
+    "from drillopt.cli import main; sys.exit(main(sys.argv[1:]))"
+)
+
+
+def test_report_without_engine(small_study, tmp_path):
+    out = tmp_path / "study"
+    shutil.copytree(small_study, out)
+    (out / "report.md").unlink()
+    shutil.rmtree(out / "figures")
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    proc = subprocess.run(
+        [sys.executable, "-c", _BLOCKED, "report", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "report.md" in proc.stdout
+    text = (out / "report.md").read_text()
+    assert text.startswith("# drillopt study report")
+    for name in ("fig07_J_deterministic.png", "fig16_feasibility_robust.png"):
+        assert (out / "figures" / name).read_bytes().startswith(PNG_MAGIC), name
+    # the compiled engine really was blocked: a command that computes says so, with status 1
+    proc = subprocess.run(
+        [sys.executable, "-c", _BLOCKED, "simulate", "--rpm", "100", "--wob", "100"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
+    assert proc.returncode == 1, proc.stderr
+    assert "drillopt._core" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_report_of_a_directory_without_study(tmp_path, capsys):
+    err = run_bad(["report", str(tmp_path)], capsys)
+    assert "study.nc" in err

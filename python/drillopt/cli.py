@@ -1,27 +1,39 @@
-"""Command line interface: ``drillopt simulate | mc | verify | optimize``.
+"""Command line interface: ``drillopt simulate | mc | verify | optimize | report``.
 
-Weights on bit are given in kN and speeds in RPM, as in the paper. Every subcommand takes the
-configuration flags (``--preset``, ``--config FILE``, ``--set section.key=value`` and a few
-shortcuts such as ``--model full``). Bad input exits with status 2 and a one-line message that
-names the offending field; Ctrl-C exits with status 130.
+Weights on bit are given in kN and speeds in RPM, as in the paper. Every subcommand that
+computes takes the configuration flags (``--preset``, ``--config FILE``,
+``--set section.key=value`` and a few shortcuts such as ``--model full``). Errors are one line
+that names the offending field; the exit statuses are :data:`EXIT_STATUSES`.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+from drillopt._json import dumps as _dump_json
+from drillopt._version import VERSION
 from drillopt.config import PRESETS, Config
+from drillopt.errors import ConvergenceError, DrillError, NumericalError
 from drillopt.units import METRIC_UNITS
 
-__all__ = ["METRIC_UNITS", "build_config", "build_parser", "main"]
+__all__ = ["EXIT_STATUSES", "METRIC_UNITS", "build_config", "build_parser", "main"]
 
 _PROG = "drillopt"
+
+#: Exit statuses of the ``drillopt`` command.
+EXIT_STATUSES: dict[int, str] = {
+    0: "success",
+    1: "verify outside its 1 % tolerance, an I/O error, or no compiled engine",
+    2: "bad input (usage, configuration, operating point) or a missing optional extra",
+    3: "a time step did not converge (drillopt.ConvergenceError)",
+    4: "a factorisation or an eigen decomposition failed (drillopt.NumericalError)",
+    130: "interrupted (Ctrl-C)",
+}
 
 
 class _UsageError(ValueError):
@@ -69,12 +81,17 @@ def _add_point_flags(parser: argparse.ArgumentParser, *, required: bool) -> None
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``drillopt`` command."""
+    epilog = "exit statuses:\n" + "\n".join(
+        f"  {code:<4} {text}" for code, text in EXIT_STATUSES.items()
+    )
     parser = argparse.ArgumentParser(
         prog=_PROG,
         description="Drill-string dynamics and robust optimisation of the rate of penetration "
         "(Ritto, Soize, Sampaio 2010).",
+        epilog=epilog,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {VERSION}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     p = sub.add_parser("simulate", help="one deterministic simulation")
@@ -117,16 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="realizations per Dask task (default: min(samples, 25)); see docs/dask.md",
     )
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser(
+        "report",
+        help="re-render report.md and the figures of a stored study (no engine needed)",
+    )
+    p.add_argument("dir", metavar="DIR", help="a study directory (study.nc, summary.json)")
+    p.set_defaults(func=_cmd_report)
     return parser
-
-
-def _version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("drillopt")
-    except Exception:  # not installed (source tree)
-        return "0.1.0"
 
 
 # --------------------------------------------------------------------------------------------
@@ -177,44 +192,15 @@ def _positive(name: str, value: float | int | None, *, unit: str = "") -> None:
         raise _UsageError(f"{name} must be a finite number > 0{suffix}, got {value!r}")
 
 
-def _non_negative_int(name: str, value: int | None) -> None:
-    if value is not None and value < 0:
-        raise _UsageError(f"{name} must be >= 0, got {value!r}")
-
-
 def _check_point(args: argparse.Namespace) -> None:
-    _positive("--rpm", args.rpm, unit="RPM")
-    _positive("--wob", args.wob, unit="kN")
+    from drillopt.api import check_operating_point
+
+    check_operating_point(args.rpm, args.wob)
 
 
 # --------------------------------------------------------------------------------------------
 # Output helpers
 # --------------------------------------------------------------------------------------------
-
-
-def _jsonable(obj: Any) -> Any:
-    """Plain JSON data: numpy scalars and arrays to Python, NaN and infinities to None."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (str, bool)) or obj is None:
-        return obj
-    if hasattr(obj, "tolist") and not isinstance(obj, (int, float)):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, int):
-        return obj
-    if isinstance(obj, float):
-        return obj if math.isfinite(obj) else None
-    try:
-        value = float(obj)
-    except (TypeError, ValueError):
-        return str(obj)
-    return value if math.isfinite(value) else None
-
-
-def _dump_json(obj: Any) -> str:
-    return json.dumps(_jsonable(obj), allow_nan=False)
 
 
 def _ordered_keys(keys: Sequence[str] | Any) -> list[str]:
@@ -266,11 +252,11 @@ def _window(cfg: Config) -> tuple[float, float]:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     _check_point(args)
     cfg = build_config(args)
-    from drillopt.engine import simulate
+    from drillopt.api import simulate
 
     result = simulate(rpm=args.rpm, wob=args.wob, config=cfg)
     if args.plot:
-        from drillopt.plots import plot_simulation
+        from drillopt.plot.point import plot_simulation
 
         paths = plot_simulation(result, args.plot, rpm=args.rpm, wob=args.wob, window=_window(cfg))
         _note(f"wrote {len(paths)} figure(s) to {args.plot}")
@@ -284,15 +270,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
 def _cmd_mc(args: argparse.Namespace) -> int:
     _check_point(args)
-    _positive("--samples", args.samples)
-    _non_negative_int("--seed", args.seed)
-    _positive("--threads", args.threads)
     cfg = build_config(args)
     samples = args.samples if args.samples is not None else cfg.study.samples
     seed = args.seed if args.seed is not None else cfg.study.seed
     from tqdm import tqdm
 
-    from drillopt.engine import monte_carlo
+    from drillopt.api import monte_carlo
 
     bar = tqdm(
         total=samples,
@@ -324,15 +307,10 @@ def _cmd_mc(args: argparse.Namespace) -> int:
     for failure in list(getattr(result, "failures", []) or [])[:10]:
         _note(f"warning: realization failed: {failure}")
     if args.plot:
-        from drillopt.plots import plot_monte_carlo
+        from drillopt.plot.montecarlo import plot_monte_carlo
 
         paths = plot_monte_carlo(
-            result,
-            args.plot,
-            risk=cfg.limits.risk,
-            confidence=cfg.limits.confidence,
-            rpm=args.rpm,
-            wob=args.wob,
+            result, args.plot, risk=cfg.limits.risk, confidence=cfg.limits.confidence
         )
         _note(f"wrote {len(paths)} figure(s) to {args.plot}")
     if args.json:
@@ -397,7 +375,7 @@ def _mc_table(result: Any) -> str:
 def _cmd_verify(args: argparse.Namespace) -> int:
     _check_point(args)
     cfg = build_config(args)
-    from drillopt.engine import format_verify, verify
+    from drillopt.verify import format_verify, verify
 
     report = verify(rpm=args.rpm, wob=args.wob, config=cfg)
     print(format_verify(report))
@@ -407,9 +385,6 @@ def _cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    _positive("--samples", args.samples)
-    _non_negative_int("--seed", args.seed)
-    _non_negative_int("--refine", args.refine)
     _positive("--threads", args.threads)
     _positive("--chunk-size", args.chunk_size)
     cfg = build_config(args)
@@ -443,19 +418,44 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_report(args: argparse.Namespace) -> int:
+    out = Path(args.dir)
+    missing = [name for name in ("study.nc", "summary.json") if not (out / name).is_file()]
+    if missing:
+        raise _UsageError(
+            f"{out} is not a stored study: no {' or '.join(missing)} (run drillopt optimize)"
+        )
+    from drillopt.report import write_report
+
+    report = write_report(out, out)
+    print(f"report: {report} (figures in {report.parent / 'figures'})")
+    return 0
+
+
 # --------------------------------------------------------------------------------------------
 # Entry point
 # --------------------------------------------------------------------------------------------
 
-_OWN_MODULES = {"drillopt._core", "drillopt.engine", "drillopt.study", "drillopt.plots"}
+_OWN_MODULES = {"drillopt._core"}
 #: modules of the optional extras (``pip install drillopt[dask]``).
 _OPTIONAL_MODULES = {"dask", "distributed"}
 
 
-def _is_drill_error(exc: BaseException) -> bool:
-    core = sys.modules.get("drillopt._core")
-    drill_error = getattr(core, "DrillError", None)
-    return isinstance(drill_error, type) and isinstance(exc, drill_error)
+def _status(exc: Exception) -> int | None:
+    """The exit status of an expected error (:data:`EXIT_STATUSES`), None for a bug."""
+    if isinstance(exc, ConvergenceError):
+        return 3
+    if isinstance(exc, NumericalError):
+        return 4
+    if isinstance(exc, (ValueError, DrillError)):
+        return 2
+    if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OWN_MODULES:
+        return 1
+    if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OPTIONAL_MODULES:
+        return 2  # an optional extra (e.g. dask for --scheduler): the message says what
+    if isinstance(exc, OSError):
+        return 1
+    return None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -472,23 +472,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         _note(f"{_PROG}: interrupted")
         return 130
     except Exception as exc:
-        if isinstance(exc, ValueError) or _is_drill_error(exc):
-            _note(f"{_PROG} {args.command}: error: {exc}")
-            return 2
-        if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OWN_MODULES:
-            _note(
-                f"{_PROG} {args.command}: error: {exc.name} is not available ({exc}); "
-                "build the engine with `maturin develop --release` or `pip install .`"
-            )
-            return 1
-        if isinstance(exc, ImportError) and getattr(exc, "name", None) in _OPTIONAL_MODULES:
-            # an optional extra (e.g. dask for --scheduler): the message says what to install.
-            _note(f"{_PROG} {args.command}: error: {exc}")
-            return 2
-        if isinstance(exc, OSError):
-            _note(f"{_PROG} {args.command}: error: {exc}")
-            return 1
-        raise
+        status = _status(exc)
+        if status is None:
+            raise
+        _note(f"{_PROG} {args.command}: error: {exc}")
+        return status
 
 
 if __name__ == "__main__":  # pragma: no cover
