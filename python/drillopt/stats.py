@@ -30,6 +30,7 @@ import math
 from statistics import NormalDist
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "binom_cdf",
@@ -299,7 +300,7 @@ def coverage_probability(n: int, level: float, r: int, s: int) -> float:
 _LGAMMA = np.vectorize(math.lgamma, otypes=[np.float64])
 
 
-def _betainc_array(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+def _betainc_array(a: npt.ArrayLike, b: npt.ArrayLike, x: npt.ArrayLike) -> np.ndarray:
     """Regularised incomplete beta ``I_x(a, b)`` element by element: the continued fraction
     of :func:`_betacf` (modified Lentz) on whole arrays, each element iterated until its own
     convergence."""
@@ -341,7 +342,7 @@ def _betainc_array(a: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
     return out
 
 
-def student_t_ppf_array(q: float, df: np.ndarray) -> np.ndarray:
+def student_t_ppf_array(q: float, df: npt.ArrayLike) -> np.ndarray:
     """Student-t quantiles ``t_{df}(q)`` for an array of degrees of freedom (``q`` in
     ``[0.5, 1)``), to about 1e-11 relative (enough for plots; :func:`student_t_ppf`
     is the reference).

@@ -87,7 +87,8 @@ def verify(
             finest = m
         steps.append({"time_step": float(dt), "metrics": m})
     for s in steps:
-        s["change"] = _relative_errors(s["metrics"], finest)
+        assert finest is not None  # time_steps is not empty
+        s["change"] = _relative_errors(s["metrics"], finest)  # type: ignore[arg-type]
     errors = _relative_errors(own, ref)
     return {
         "rpm": float(rpm),

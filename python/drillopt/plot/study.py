@@ -175,7 +175,7 @@ def _map_plot(ds, status, optimum, title, ax: Axes | None) -> Figure:
     wob = np.asarray(ds["wob"].values, float)
     grid = _grid(ds)
     size = np.where(grid, 60.0, 30.0)
-    styles = [
+    styles: list[tuple[int, dict[str, Any], str]] = [
         (FEASIBLE, dict(marker="o", color="tab:green"), "feasible"),
         (INFEASIBLE, dict(marker="x", color="tab:red"), "infeasible (crossed)"),
         (UNDECIDED, dict(marker="$?$", color="tab:orange"), "undecided (CI straddles a limit)"),
