@@ -253,7 +253,6 @@ def test_optimize_passes_arguments(fake_study, capsys, tmp_path):
     assert main(argv) == 0
     kw = fake_study["run_study"]
     assert Path(kw["out"]) == tmp_path / "o"
-    assert (kw["samples"], kw["seed"], kw["refine"]) == (20, 5, 2)
     assert kw["deterministic_only"] is True and kw["progress"] is True
     assert kw["threads"] == 2 and kw["scheduler"] == "tcp://127.0.0.1:8786"
     cfg = kw["config"]
@@ -277,7 +276,8 @@ def test_optimize_defaults(fake_study):
     assert main(["optimize"]) == 0
     kw = fake_study["run_study"]
     assert str(kw["out"]) == "drillopt-out"
-    assert kw["samples"] == Config.default().study.samples
+    assert kw["config"].study.samples == Config.default().study.samples
+    assert kw["config"].study.max_samples == Config.default().study.max_samples
     assert kw["deterministic_only"] is False and kw["scheduler"] is None
 
 

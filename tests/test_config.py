@@ -81,6 +81,13 @@ ARCHITECTURE_VALUES = {
         "escalate": False,
         "max_samples": 0,
     },
+    "envelope": {
+        "rpm": [80.0 + 2.0 * i for i in range(21)],
+        "wob": [90.0 + 1.0 * i for i in range(21)],
+        "samples": 40,
+        "max_samples": 200,
+        "refine": 2,
+    },
 }
 #: What the default preset changes (docs/verification.md, SPEC section 6).
 DEFAULT_OVERRIDES = {

@@ -40,6 +40,7 @@ __all__ = [
     "METRIC_UNITS",
     "MonteCarloResult",
     "SimulationResult",
+    "check_int",
     "check_operating_point",
     "core",
     "monte_carlo",
@@ -115,7 +116,9 @@ def check_operating_point(rpm: object, wob: object) -> tuple[float, float]:
     return rpm_f, wob_f
 
 
-def _check_int(name: str, value: object, lo: int) -> int:
+def check_int(name: str, value: object, lo: int) -> int:
+    """``value`` as an int, or InvalidParameterError naming ``name`` and the allowed range
+    (an integer ``lo <= value < 2^64``)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
         raise InvalidParameterError(f"{name}: must be an integer >= {lo}, got {value!r}")
     if value >= 2**64:
@@ -340,6 +343,7 @@ def monte_carlo(
     progress: Callable[[int], None] | None = None,
     first: int = 0,
     keep_bit_speed: int = 0,
+    max_samples: int = 0,
 ) -> MonteCarloResult:
     """Run realizations of the stochastic model at one operating point.
 
@@ -368,6 +372,11 @@ def monte_carlo(
         Index of the first realization.
     keep_bit_speed : int
         Keep the bit speed history of this many realizations (Fig. 12).
+    max_samples : int
+        Adaptive sampling (0: off): while a chance constraint's quantile interval straddles
+        its limit (``config.limits``), run more realizations in doubling rounds
+        (:func:`drillopt.robust.sample_schedule`) up to ``max_samples`` in all. The result
+        holds every realization run; ``samples`` is their number.
 
     Returns
     -------
@@ -379,20 +388,42 @@ def monte_carlo(
     """
     cfg = _config(config)
     rpm_f, wob_kn = check_operating_point(rpm, wob)
-    samples = _check_int("samples", samples, 1)
-    seed = _check_int("seed", seed, 0)
-    first = _check_int("first", first, 0)
-    keep = _check_int("keep_bit_speed", keep_bit_speed, 0)
+    samples = check_int("samples", samples, 1)
+    seed = check_int("seed", seed, 0)
+    first = check_int("first", first, 0)
+    keep = check_int("keep_bit_speed", keep_bit_speed, 0)
     if threads is not None:
-        threads = _check_int("threads", threads, 1)
+        threads = check_int("threads", threads, 1)
+    max_samples = check_int("max_samples", max_samples, 0)
+    try:
+        sizes = robust.sample_schedule(samples, max_samples)
+    except ValueError:
+        raise InvalidParameterError(
+            f"max_samples: must be 0 (off) or >= samples ({samples}), got {max_samples}"
+        ) from None
     engine = core()
-    raw = engine.monte_carlo(
-        cfg.engine_json(), rpm_f, wob_kn * 1e3, first, samples, seed, threads, progress, keep
-    )
-    metrics = {k: np.asarray(v, dtype=float) for k, v in raw["metrics"].items()}
-    for k in _STRESS_KEYS:
-        metrics[k] = metrics[k] * 1e-6
-    ok = np.asarray(raw["ok"], dtype=bool)
+    params = cfg.engine_json()
+    parts: list[dict[str, Any]] = []
+    done = 0
+    for n in sizes:
+        if parts:
+            summary = robust.summarize(*_merge_parts(parts)[:2], cfg.limits)
+            if robust.is_decided(summary["feasible"]):
+                break
+
+        def report(k: int, base: int = done) -> None:
+            if progress is not None:
+                progress(base + int(k))
+
+        parts.append(
+            engine.monte_carlo(
+                params, rpm_f, wob_kn * 1e3, first + done, n - done, seed, threads,
+                None if progress is None else report, keep if not parts else 0,
+            )
+        )  # fmt: skip
+        done = n
+    metrics, ok, raw = _merge_parts(parts)
+    samples = int(ok.size)
     failures = [(int(i), seed, str(msg)) for i, msg in raw["failed"]]
     return MonteCarloResult(
         rpm=rpm_f,
@@ -409,3 +440,17 @@ def monte_carlo(
         config=cfg,
         provenance=provenance(engine),
     )
+
+
+def _merge_parts(parts: list[dict[str, Any]]):
+    """The engine's chunks of one point, in order: ``(metrics in public units, ok, first
+    chunk's raw dict with the failures of all)``."""
+    metrics = {
+        k: np.concatenate([np.asarray(p["metrics"][k], dtype=float) for p in parts])
+        for k in parts[0]["metrics"]
+    }
+    for k in _STRESS_KEYS:
+        metrics[k] = metrics[k] * 1e-6
+    ok = np.concatenate([np.asarray(p["ok"], dtype=bool) for p in parts])
+    raw = dict(parts[0], failed=[f for p in parts for f in p["failed"]])
+    return metrics, ok, raw

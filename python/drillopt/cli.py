@@ -106,6 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=int, metavar="N", help="realizations (default: study.samples)")
     p.add_argument("--seed", type=int, metavar="S", help="seed (default: study.seed)")
     p.add_argument("--threads", type=int, metavar="T", help="worker threads (default: all cores)")
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        metavar="M",
+        help="while a quantile interval straddles a limit, run more realizations (doubling) up "
+        "to M in all (default: off)",
+    )
     _add_config_flags(p)
     p.add_argument("--json", action="store_true", help="print samples, metrics and summary")
     p.add_argument("--plot", metavar="DIR", help="write Figs 11-12 and histograms to DIR")
@@ -119,6 +126,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("optimize", help="deterministic and robust optimisation over the grid")
     _add_config_flags(p)
     p.add_argument("--samples", type=int, metavar="N", help="realizations per design point")
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        metavar="M",
+        help="undecided points get more realizations, doubling, up to M (default: "
+        "study.max_samples; 0: off)",
+    )
     p.add_argument("--seed", type=int, metavar="S", help="study seed")
     p.add_argument("--out", metavar="DIR", default="drillopt-out", help="output directory")
     p.add_argument("--refine", type=int, metavar="K", help="grid refinements (default: study)")
@@ -134,6 +148,30 @@ def build_parser() -> argparse.ArgumentParser:
         help="realizations per Dask task (default: min(samples, 25)); see docs/dask.md",
     )
     p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser(
+        "envelope",
+        help="the operating envelope: the largest safe weight on bit at each speed",
+    )
+    _add_config_flags(p)
+    p.add_argument("--out", metavar="DIR", default="drillopt-envelope", help="output directory")
+    p.add_argument(
+        "--samples", type=int, metavar="N", help="first round at every point (envelope.samples)"
+    )
+    p.add_argument(
+        "--max-samples", type=int, metavar="M", help="most realizations of a point "
+        "(envelope.max_samples)"
+    )  # fmt: skip
+    p.add_argument(
+        "--refine", type=int, metavar="K", help="bisection levels along the weight on bit"
+    )
+    p.add_argument(
+        "--deterministic-only", action="store_true", help="skip the robust (stochastic) envelope"
+    )
+    p.add_argument("--threads", type=int, metavar="T", help="worker threads per process")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler address")
+    p.add_argument("--chunk-size", type=int, metavar="N", help="realizations per Dask task")
+    p.set_defaults(func=_cmd_envelope)
 
     p = sub.add_parser(
         "report",
@@ -273,12 +311,13 @@ def _cmd_mc(args: argparse.Namespace) -> int:
     cfg = build_config(args)
     samples = args.samples if args.samples is not None else cfg.study.samples
     seed = args.seed if args.seed is not None else cfg.study.seed
+    max_samples = _max_samples(args, samples, 0)
     from tqdm import tqdm
 
     from drillopt.api import monte_carlo
 
     bar = tqdm(
-        total=samples,
+        total=max(samples, max_samples),
         desc="realizations",
         unit="run",
         file=sys.stderr,
@@ -300,6 +339,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
             config=cfg,
             threads=args.threads,
             progress=progress,
+            max_samples=max_samples,
             **kwargs,
         )
     finally:
@@ -323,7 +363,7 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         print(_dump_json(out))
     else:
         print(
-            f"mc: {args.rpm:g} RPM, {args.wob:g} kN, {samples} realizations, seed {seed}; "
+            f"mc: {args.rpm:g} RPM, {args.wob:g} kN, {result.samples} realizations, seed {seed}; "
             f"{_describe_config(cfg)}"
         )
         print(_summary_text(result.summary))
@@ -384,26 +424,39 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return 1 if ok is not None and not bool(ok) else 0
 
 
+def _max_samples(args: argparse.Namespace, samples: int, default: int) -> int:
+    """``--max-samples`` checked against ``--samples`` (a usage error names both); without the
+    flag, ``default``, raised to ``samples`` when a larger ``--samples`` is asked for."""
+    m = args.max_samples
+    if m is None:
+        if default and samples > default:
+            _note(f"note: study.max_samples ({default}) raised to --samples ({samples})")
+            return samples
+        return default
+    if m < 0 or (m and m < samples):
+        raise _UsageError(f"--max-samples ({m}) must be 0 (off) or >= --samples ({samples})")
+    return m
+
+
 def _cmd_optimize(args: argparse.Namespace) -> int:
     _positive("--threads", args.threads)
     _positive("--chunk-size", args.chunk_size)
     cfg = build_config(args)
+    samples = args.samples if args.samples is not None else cfg.study.samples
+    max_samples = _max_samples(args, samples, cfg.study.max_samples)
     study_updates = {
         "study.samples": args.samples,
+        "study.max_samples": max_samples,
         "study.seed": args.seed,
         "study.refine": args.refine,
     }
     study_updates = {k: v for k, v in study_updates.items() if v is not None}
-    if study_updates:
-        cfg = cfg.replace(study_updates)
+    cfg = cfg.replace(study_updates)
     from drillopt.study import format_summary, run_study
 
     result = run_study(
         config=cfg,
         out=Path(args.out),
-        samples=cfg.study.samples,
-        seed=cfg.study.seed,
-        refine=cfg.study.refine,
         deterministic_only=args.deterministic_only,
         threads=args.threads,
         scheduler=args.scheduler,
@@ -414,6 +467,35 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     from drillopt.report import write_report
 
     report = write_report(result, Path(args.out))
+    print(f"report: {report} (figures in {report.parent / 'figures'})")
+    return 0
+
+
+def _cmd_envelope(args: argparse.Namespace) -> int:
+    _positive("--threads", args.threads)
+    _positive("--chunk-size", args.chunk_size)
+    cfg = build_config(args)
+    env = cfg.envelope
+    samples = args.samples if args.samples is not None else env.samples
+    updates = {
+        "envelope.samples": args.samples,
+        "envelope.max_samples": _max_samples(args, samples, env.max_samples),
+        "envelope.refine": args.refine,
+    }
+    cfg = cfg.replace({k: v for k, v in updates.items() if v is not None})
+    from drillopt.study.envelope import format_envelope, run_envelope, write_envelope_report
+
+    result = run_envelope(
+        cfg,
+        Path(args.out),
+        deterministic_only=args.deterministic_only,
+        threads=args.threads,
+        scheduler=args.scheduler,
+        chunk_size=args.chunk_size,
+        progress=True,
+    )
+    print(format_envelope(result))
+    report = write_envelope_report(result, Path(args.out))
     print(f"report: {report} (figures in {report.parent / 'figures'})")
     return 0
 

@@ -47,6 +47,7 @@ from drillopt.sections import (
     SECTION_TYPES,
     BitRockConfig,
     DampingConfig,
+    EnvelopeConfig,
     FatigueConfig,
     IntegrationConfig,
     LimitsConfig,
@@ -80,6 +81,7 @@ __all__ = [
     "ModelConfig",
     "StringConfig",
     "StudyConfig",
+    "EnvelopeConfig",
     "UncertaintyConfig",
     "preset_path",
 ]
@@ -98,7 +100,7 @@ ENGINE_SECTIONS: tuple[str, ...] = (
     "uncertainty",
 )
 #: Sections used by the Python layer only.
-PYTHON_SECTIONS: tuple[str, ...] = ("limits", "study")
+PYTHON_SECTIONS: tuple[str, ...] = ("limits", "study", "envelope")
 #: All sections, in file order.
 SECTIONS: tuple[str, ...] = ENGINE_SECTIONS + PYTHON_SECTIONS
 
@@ -183,6 +185,7 @@ class Config:
     uncertainty: UncertaintyConfig = _paper("uncertainty")
     limits: LimitsConfig = _paper("limits")
     study: StudyConfig = _paper("study")
+    envelope: EnvelopeConfig = _paper("envelope")
 
     def __post_init__(self) -> None:
         for name, cls in SECTION_TYPES.items():

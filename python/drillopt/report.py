@@ -17,10 +17,11 @@ from pathlib import Path
 from typing import Any
 
 from drillopt.config import Config
-from drillopt.plot import study as study_plots
-from drillopt.study import CONSTRAINT_NAMES, PAPER_DETERMINISTIC, PAPER_ROBUST
+from drillopt.robust import CONSTRAINT_NAMES
+from drillopt.study.narrative import certificates_section, timings_section
+from drillopt.study.results import PAPER_DETERMINISTIC, PAPER_ROBUST
 
-__all__ = ["KNOWN_CAUSES", "compare_with_paper", "write_report"]
+__all__ = ["KNOWN_CAUSES", "compare_with_paper", "summary_mark", "write_report"]
 
 _LABEL = {
     "von_mises_max": "max von Mises stress",
@@ -37,36 +38,36 @@ Known causes of differences with the paper, independent of this run:
 - **Model order.** The paper's figures come from a 13-mode reduced model (4 axial + 7
   torsional elastic modes + 2 rigid modes, free-free basis). That model is close to the
   full-order model on the rate of penetration and the stick-slip factor but not on the stress
-  amplitude, and the fatigue damage goes with the cube of the amplitude (SPEC section 7): a
-  run with another basis or number of modes (see the configuration above) moves the damage
-  constraint, and with it the feasible set. The project's default (clamped-top basis,
-  6 + 12 elastic modes) is within 1 % of the full-order model at 100 RPM / 100 kN; at the
-  highest weights on bit, where the torsional response becomes irregular, the stress
-  amplitude (an extreme value over the window) differs by several percent and up to 60 % at
-  80 RPM / 110 kN, and even the full-order model moves by 3-7 % when the time step is halved
-  there (docs/verification.md). The damage at those points is less certain than its
-  confidence interval says.
+  amplitude, and the fatigue damage goes with the cube of the amplitude (SPEC section 7). At
+  the highest weights on bit the torsional response becomes irregular and no reduced model of
+  tens of modes follows the full-order stress reliably (docs/verification.md). With the
+  `default` preset the full-order model decides the deterministic problem and a converged
+  model decides the robust points whose decision matters (the certificates above); the
+  `paper` preset keeps the paper's 13-mode model everywhere.
 - **Fatigue cycle count.** The paper does not say what the number of cycles *n* of the Miner
   sum is. The SPEC counts hysteresis up-crossings of the mean stress (band +-0.1 sigma_a) by
   default; revolutions or rainflow counting give other damages. Damage is proportional to *n*.
 - **Monte Carlo error.** J = E[R] and the 90 % quantiles are estimated from a finite number of
   realizations; the quantile confidence intervals above show how much they can move. A point
-  whose interval straddles a limit is reported as undecided and never chosen; the paper
-  reports no intervals and so makes a hard decision at every point.
+  whose interval straddles a limit gets more realizations (up to `study.max_samples`) and is
+  never chosen while undecided; the paper reports no intervals and so makes a hard decision at
+  every point.
 - **Unstated details.** The paper does not give its random seed, its number of realizations
   for the optimisation, nor how it treats the bit-rock law near zero velocities; the SPEC
   fixes these (sections 3-4), and the grid is coarse (10 RPM, 5 kN), so a small shift of a
-  constraint curve moves the optimum by a whole grid step.
+  constraint curve moves the optimum by a whole grid step (`drillopt envelope` locates the
+  frontier between grid points).
 """
 
 
-def _load(source: Any) -> tuple[Any, dict[str, Any]]:
-    if hasattr(source, "dataset") and hasattr(source, "summary"):
-        return source.dataset(), source.summary()
-    path = Path(os.fspath(source))
-    ds = study_plots.as_dataset(path)
-    summary = json.loads((path / "summary.json").read_text(encoding="utf-8"))
-    return ds, summary
+def summary_mark(summary: dict[str, Any]) -> str:
+    """A short hash of a summary without its timings: what a report and its figures were
+    made from (a report of the same mark is not made again)."""
+    import hashlib
+
+    body = {k: v for k, v in summary.items() if k != "timings_s"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def _f(x: Any, fmt: str = ".4g") -> str:
@@ -226,11 +227,21 @@ def _config_section(cfg: Config, summary: dict[str, Any]) -> list[str]:
         cfg.study,
         cfg.fatigue,
     )
-    lines = [
+    mx = summary.get("max_samples") or 0
+    return [
         "| setting | value |",
         "| --- | --- |",
-        f"| model | {m.kind}, {m.basis} basis, {m.axial_modes} axial + {m.torsional_modes} "
-        "torsional elastic modes |",
+        f"| screening model | {m.kind}, {m.basis} basis, {m.axial_modes} axial + "
+        f"{m.torsional_modes} torsional elastic modes |",
+        f"| deterministic problem | decided by the {st.deterministic_model} model |",
+        "| robust problem | "
+        + (
+            "screened by the reduced model, decisive points decided by a converged model "
+            "(`study.escalate`)"
+            if st.escalate
+            else "decided by the screening model everywhere (the paper's numerics)"
+        )
+        + " |",
         f"| integration | dt = {i.time_step:g} s, T = {i.duration:g} s, window "
         f"({i.window_start:g}, {i.window_end:g}) s |",
         f"| fatigue cycles | {fat.cycles} (hysteresis {fat.hysteresis:g}) |",
@@ -240,13 +251,15 @@ def _config_section(cfg: Config, summary: dict[str, Any]) -> list[str]:
         f"{lim.stick_slip_max:g}; P_risk = {lim.risk:g}, CI confidence {lim.confidence:g} |",
         f"| grid | rpm {', '.join(f'{x:g}' for x in st.rpm)}; wob "
         f"{', '.join(f'{x:g}' for x in st.wob)} kN; refine = {st.refine} |",
-        f"| Monte Carlo | {summary['samples']} realizations per point, seed {summary['seed']}, "
+        f"| Monte Carlo | {summary['samples']} realizations per point"
+        + (f", up to {mx} where undecided" if mx else "")
+        + f", seed {summary['seed']}, "
         + ("common random numbers" if st.common_random_numbers else "seed + point index")
         + (" (deterministic only)" if summary.get("deterministic_only") else "")
         + " |",
-        f"| drillopt | {summary['version']}, config fingerprint `{summary['fingerprint'][:16]}` |",
+        f"| drillopt | {summary['version']}, kernel {', '.join(summary.get('kernels') or [])}, "
+        f"config fingerprint `{summary['fingerprint'][:16]}` |",
     ]
-    return lines
 
 
 def _ci(q: dict[str, Any] | None) -> str:
@@ -255,20 +268,34 @@ def _ci(q: dict[str, Any] | None) -> str:
     return f"{_f(q['value'], '.3g')} [{_f(q['low'], '.3g')}, {_f(q['high'], '.3g')}]"
 
 
+def _model_cell(p: dict[str, Any]) -> str:
+    if p.get("model") is None:
+        return "-"
+    if p.get("escalated"):
+        return f"{p['model']} (escalated)"
+    scr = p.get("screening") or {}
+    return p["model"] + ("" if scr.get("final", True) else " (near a limit)")
+
+
 def _points_table(summary: dict[str, Any], robust: bool) -> list[str]:
-    head = "| rpm | wob [kN] | lvl | J_det [m/s] | sigma [MPa] | d | ss | det |"
-    sep = "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | :---: |"
+    head = "| rpm | wob [kN] | lvl | J_det [m/s] | sigma [MPa] | d | ss | det | d error |"
+    sep = "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | :---: | ---: |"
     if robust:
-        head += " J = E[R] [CI] | sigma_q [CI] | D_q [CI] | S_q [CI] | robust | failed |"
-        sep += " ---: | ---: | ---: | ---: | :---: | ---: |"
+        head += (
+            " J = E[R] [CI] | sigma_q [CI] | D_q [CI] | S_q [CI] | robust | decided by | n |"
+            " failed |"
+        )
+        sep += " ---: | ---: | ---: | ---: | :---: | :--- | ---: | ---: |"
     lines = [head, sep]
     for p in summary["points"]:
         d = p.get("deterministic") or {}
+        err = (p.get("rom_error") or {}).get("fatigue_damage")
         row = (
             f"| {p['rpm']:g} | {p['wob']:g} | {p['level']} | {_f(p['J_deterministic'])} | "
             f"{_f(d.get('von_mises_max'), '.4g')} | {_f(d.get('fatigue_damage'), '.3g')} | "
             f"{_f(d.get('stick_slip_factor'), '.3f')} | "
-            f"{_status_word(p['feasible_deterministic'])} |"
+            f"{_status_word(p['feasible_deterministic'])} | "
+            f"{'-' if err is None else f'{100 * err:+.0f} %'} |"
         )
         if robust:
             q = p.get("quantiles") or {}
@@ -277,23 +304,73 @@ def _points_table(summary: dict[str, Any], robust: bool) -> list[str]:
                 f" {_f(p['J_robust'])} [{_f(jci[0])}, {_f(jci[1])}] | "
                 f"{_ci(q.get('von_mises_max'))} | {_ci(q.get('fatigue_damage'))} | "
                 f"{_ci(q.get('stick_slip_factor'))} | {_status_word(p['feasible_robust'])} | "
-                f"{p['n_failed']} |"
+                f"{_model_cell(p)} | {p.get('samples', 0)} | {p['n_failed']} |"
             )
         lines.append(row)
     return lines
 
 
-def write_report(result: Any, out_dir: str | os.PathLike[str]) -> Path:
-    """Write ``out_dir/report.md`` and its figures (``out_dir/figures``); returns the path."""
-    ds, summary = _load(result)
+#: Figures of the certificates (file names in ``figures/``).
+CERTIFICATE_FIGURES = {
+    "rom_error": "figC1_mean_model_certificate.png",
+    "certificate": "figC2_statistical_certificate.png",
+}
+
+
+def _figures(ds, summary: dict[str, Any], out: Path) -> dict[str, Path]:
+    """Render the figures into ``out/figures`` unless they are those of this very summary
+    (a stamp records the summary they were made from): reopening a finished study
+    redraws nothing."""
+    fig_dir = out / "figures"
+    stamp = fig_dir / ".stamp.json"
+    mark = {"summary": summary_mark(summary)}
+    from drillopt.plot import study as study_plots
+
+    names = dict(study_plots.FIGURES, **CERTIFICATE_FIGURES)
+    robust = not summary.get("deterministic_only") and "J_robust" in ds
+    wanted = [k for k in names if robust or not k.startswith(("fig1", "stress_r", "conv", "cert"))]
+    try:
+        fresh = json.loads(stamp.read_text()) == mark and all(
+            (fig_dir / names[k]).exists() for k in wanted if k != "convergence"
+        )
+    except (OSError, ValueError):
+        fresh = False
+    if fresh:
+        return {k: fig_dir / names[k] for k in wanted if (fig_dir / names[k]).exists()}
+    from drillopt.plot import fidelity
+
+    figs = study_plots.plot_study(ds, fig_dir)
+    extra = {"rom_error": fidelity.plot_rom_error(ds)}
+    if robust and summary.get("certificate"):
+        extra["certificate"] = fidelity.plot_certificate(ds)
+    for key, fig in extra.items():
+        figs[key] = fig_dir / CERTIFICATE_FIGURES[key]
+        fig.savefig(figs[key], dpi=110)
+    stamp.write_text(json.dumps(mark))
+    return figs
+
+
+def write_report(result: Any, out_dir: str | os.PathLike[str] | None = None) -> Path:
+    """Write ``out_dir/report.md`` and its figures (``out_dir/figures``); returns the path.
+
+    ``result`` is a :class:`~drillopt.study.StudyResult` or the path of a study directory;
+    ``out_dir`` defaults to the study's directory. Figures already made from the same stored
+    results are not drawn again.
+    """
+    if out_dir is None:
+        out_dir = result.out if hasattr(result, "out") else result
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = _summary_of(result)
+    ds = None if _report_fresh(out, summary) else _dataset_of(result)
+    if ds is None:
+        return out / "report.md"
     cfg = (
         result.config
         if hasattr(result, "config")
         else Config.from_toml_str(str(ds.attrs["config_toml"]))
     )
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    figs = study_plots.plot_study(ds, out / "figures")
+    figs = _figures(ds, summary, out)
     robust = not summary.get("deterministic_only") and "J_robust" in ds
 
     def rel(key: str) -> str:
@@ -314,19 +391,21 @@ def write_report(result: Any, out_dir: str | os.PathLike[str]) -> Path:
     L.append("## Optima")
     L.append("")
     L.append(
-        "| problem | ours: rpm | wob [kN] | J [m/s] | J [m/h] | paper: rpm | wob [kN] | J [m/s] |"
+        "| problem | ours: rpm | wob [kN] | J [m/s] | J [m/h] | decided by | paper: rpm "
+        "| wob [kN] | J [m/s] |"
     )
-    L.append("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    L.append("| --- | ---: | ---: | ---: | ---: | --- | ---: | ---: | ---: |")
     problems = [("deterministic", summary["deterministic"], PAPER_DETERMINISTIC)]
     if robust:
         problems.append(("robust", summary["robust"], PAPER_ROBUST))
     for name, ours, paper in problems:
         if ours is None:
-            cells = "none (no feasible point) | - | - | -"
+            cells = "none (no feasible point) | - | - | - | -"
         else:
             cells = (
                 f"{ours['rpm']:g} | {ours['wob']:g} | {_f(ours['J'])} | "
-                f"{_f(ours['J'] * 3600 if ours['J'] is not None else None, '.2f')}"
+                f"{_f(ours['J'] * 3600 if ours['J'] is not None else None, '.2f')} | "
+                f"{ours.get('model', '-')} model"
             )
         L.append(f"| {name} | {cells} | {paper['rpm']:g} | {paper['wob']:g} | {paper['J']:.3g} |")
     L.append("")
@@ -338,6 +417,17 @@ def write_report(result: Any, out_dir: str | os.PathLike[str]) -> Path:
             + "."
         )
         L.append("")
+    L.append("## How much the answers depend on the model")
+    L.append("")
+    L += certificates_section(summary)
+    L.append("")
+    for key, cap in (
+        ("rom_error", "Mean-model certificate: the reduced model's error at every point"),
+        ("certificate", "Statistical certificate: screening vs deciding model at the "
+         "escalated points"),
+    ):  # fmt: skip
+        if key in figs:
+            L += [f"![{cap}]({rel(key)})", "", f"*{cap}.*", ""]
     L.append("## Where and why the results differ from the paper")
     L.append("")
     L.append("**Deterministic problem.** " + compare_with_paper(summary, robust=False))
@@ -366,16 +456,15 @@ def write_report(result: Any, out_dir: str | os.PathLike[str]) -> Path:
     ]
     for key, cap in captions:
         if key in figs:
-            L.append(f"![{cap}]({rel(key)})")
-            L.append("")
-            L.append(f"*{cap}.*")
-            L.append("")
+            L += [f"![{cap}]({rel(key)})", "", f"*{cap}.*", ""]
     L.append("## Design points")
     L.append("")
     L.append(
-        "Status: feasible / infeasible / undecided. Robust columns: the (1 - risk) quantiles "
-        "with their distribution-free confidence intervals ('inf': no bound at this sample "
-        "size). Failed realizations are dropped from the estimates and counted."
+        "Status: feasible / infeasible / undecided. d error: the reduced model's damage error "
+        "against the full-order model (mean model). Robust columns: the (1 - risk) quantiles "
+        "of the deciding model with their distribution-free confidence intervals ('inf': no "
+        "bound at this sample size), the model that decided and its realizations. Failed "
+        "realizations are dropped from the estimates and counted."
     )
     L.append("")
     L += _points_table(summary, robust)
@@ -395,8 +484,38 @@ def write_report(result: Any, out_dir: str | os.PathLike[str]) -> Path:
             f"- deterministic run failed at {p['rpm']:g} RPM / {p['wob']:g} kN: "
             f"{p['deterministic_error']}"
         )
+    t = timings_section(summary)
+    if t:
+        L += ["", "## Where the time went (last run)", "", *t]
+    L += ["", f"<!-- drillopt report of summary {summary_mark(summary)} -->"]
     path = out / "report.md"
     tmp = path.with_name(".report.md.tmp")
     tmp.write_text("\n".join(L).rstrip() + "\n", encoding="utf-8")
     os.replace(tmp, path)
     return path
+
+
+def _summary_of(result: Any) -> dict[str, Any]:
+    if hasattr(result, "summary") and callable(result.summary):
+        from drillopt.study.store import strict_json
+
+        return strict_json(result.summary())
+    return json.loads((Path(os.fspath(result)) / "summary.json").read_text(encoding="utf-8"))
+
+
+def _dataset_of(result: Any):
+    if hasattr(result, "dataset") and callable(result.dataset):
+        return result.dataset()
+    from drillopt.plot import study as study_plots
+
+    return study_plots.as_dataset(Path(os.fspath(result)))
+
+
+def _report_fresh(out: Path, summary: dict[str, Any]) -> bool:
+    """Whether ``out/report.md`` already reports this very summary (nothing to redo)."""
+    path = out / "report.md"
+    try:
+        tail = path.read_text(encoding="utf-8")[-200:]
+    except OSError:
+        return False
+    return f"<!-- drillopt report of summary {summary_mark(summary)} -->" in tail

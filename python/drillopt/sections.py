@@ -40,6 +40,7 @@ __all__ = [
     "LimitsConfig",
     "ModelConfig",
     "StringConfig",
+    "EnvelopeConfig",
     "StudyConfig",
     "UncertaintyConfig",
 ]
@@ -514,6 +515,50 @@ class StudyConfig(Section):
             )
 
 
+@dataclass(frozen=True)
+class EnvelopeConfig(Section):
+    """The operating envelope (``drillopt envelope``): its fine grid and its sampling.
+
+    Attributes
+    ----------
+    rpm : tuple of float
+        Top speeds of the envelope, RPM (one row of the envelope per speed).
+    wob : tuple of float
+        Weights on bit of the grid, kN, searched for the frontier at each speed.
+    samples : int
+        Realizations of the first round at every point, >= 1 (points far from every limit
+        stop there).
+    max_samples : int
+        The most realizations a point gets while a quantile interval straddles a limit; 0
+        turns sequential sampling off, otherwise it must be >= ``samples``.
+    refine : int
+        Bisection levels along the weight on bit between the frontier's bracketing points.
+    """
+
+    _name: ClassVar[str] = "envelope"
+
+    rpm: tuple[float, ...] = _unit("RPM")
+    wob: tuple[float, ...] = _unit("kN")
+    samples: int = _unit("-", minimum=1)
+    max_samples: int = _unit("-")
+    refine: int = _unit("-")
+
+    def _check(self) -> None:
+        for name in ("rpm", "wob"):
+            values = getattr(self, name)
+            if not values:
+                raise InvalidParameterError(
+                    f"envelope.{name} must not be empty: give at least one value > 0"
+                )
+            for i, v in enumerate(values):
+                check_range(f"envelope.{name}[{i}]", v, gt=0.0)
+        if self.max_samples != 0 and self.max_samples < self.samples:
+            raise InvalidParameterError(
+                f"envelope.max_samples: must be 0 (off) or >= envelope.samples = "
+                f"{self.samples}, got {self.max_samples}"
+            )
+
+
 #: The section classes by table name, in file order (engine sections first).
 SECTION_TYPES: dict[str, type[Section]] = {
     "string": StringConfig,
@@ -525,4 +570,5 @@ SECTION_TYPES: dict[str, type[Section]] = {
     "uncertainty": UncertaintyConfig,
     "limits": LimitsConfig,
     "study": StudyConfig,
+    "envelope": EnvelopeConfig,
 }

@@ -73,5 +73,7 @@ HISTORY_LONG_NAMES: dict[str, str] = {
 
 
 def cf_units(unit: str) -> str:
-    """The CF spelling of a unit of this module: ``"1"`` for dimensionless, else unchanged."""
-    return "1" if unit in ("-", "") else unit
+    """The CF (UDUNITS) spelling of a unit of this module: ``"1"`` for dimensionless, ``m2 s``
+    for the displacement-norm integral (its torsional part is in rad2 s, rad being 1), else
+    unchanged."""
+    return {"-": "1", "": "1", "m^2 s + rad^2 s": "m2 s"}.get(unit, unit)

@@ -23,7 +23,7 @@ def test_figures_return_figures(ds):
             ax = fig.axes[0]
             limits = [line for line in ax.lines if line.get_linestyle() == "--"]
             assert limits, name  # the limit is drawn
-            assert limits[0].get_ydata()[0] == float(ds["limit"].sel(constraint=name))
+            assert limits[0].get_ydata()[0] == float(ds[f"limit_{name}"])
     assert isinstance(plot_study_module.convergence(ds), Figure)
 
 

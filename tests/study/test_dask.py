@@ -108,7 +108,9 @@ def test_scheduler_address_and_resume(cluster, local_run, tmp_path, monkeypatch)
     j = Journal(out / "journal.drj")
     records = list(j.read())
     (out / "journal.drj").unlink()
-    for rec in records[: len(records) // 2]:
+    mc = [r for r in records if r.meta["kind"] == "mc"]
+    assert len(mc) >= 2
+    for rec in [r for r in records if r.meta["kind"] == "det"] + mc[: len(mc) // 2]:
         j.append(rec.meta, rec.arrays)
     sent = []
     real = executor.DaskExecutor.monte_carlo

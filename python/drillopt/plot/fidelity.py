@@ -92,8 +92,13 @@ def plot_certificate(ds, metric: str = "fatigue_damage", ax=None) -> Figure:
     esc = np.flatnonzero(np.asarray(ds.escalated.values) == 1) if "escalated" in ds else []
     labels = []
     for k, i in enumerate(esc):
+        n_screen = int(ds["screen_samples"].values[i]) if "screen_samples" in ds else None
         for dx, prefix, style in ((-0.12, "screen_", "o"), (0.12, "", "s")):
             v = float(ds[f"{prefix}q_{metric}"].values[i])
+            n = n_screen if prefix else int(ds["samples"].values[i])
+            if n is not None:
+                ax.annotate(f"n={n}", (k + dx, v), textcoords="offset points", xytext=(6, 0),
+                            fontsize=7, va="center")  # fmt: skip
             lo = float(ds[f"{prefix}q_{metric}_low"].values[i])
             hi = float(ds[f"{prefix}q_{metric}_high"].values[i])
             hi_plot = hi if math.isfinite(hi) else v

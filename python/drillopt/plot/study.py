@@ -67,12 +67,15 @@ def as_dataset(source: Any):
     return xr.load_dataset(path, engine="h5netcdf")
 
 
-def _constraint(ds, var: str, name: str) -> np.ndarray:
-    return np.asarray(ds[var].sel(constraint=name).values, dtype=float)
+def _deterministic(ds, name: str) -> np.ndarray:
+    """The deterministic values of metric ``name`` from the model that decides the
+    deterministic problem (``deterministic_model`` attribute)."""
+    model = str(ds.attrs.get("deterministic_model", "reduced"))
+    return np.asarray(ds[f"det_{name}"].sel(det_model=model).values, dtype=float)
 
 
 def _limit(ds, name: str) -> float:
-    return float(ds["limit"].sel(constraint=name))
+    return float(ds[f"limit_{name}"].values)
 
 
 def _grid(ds) -> np.ndarray:
@@ -264,12 +267,14 @@ def convergence(source: Any) -> Figure | None:
             return None
         i = int(np.nanargmax(j))
         where = f"{float(ds.rpm[i]):g} RPM / {float(ds.wob[i]):g} kN (no feasible point)"
-    ok = np.asarray(ds.ok.values[i]).astype(bool)
+    m = int(ds.decided_by.values[i])
+    model = str(ds.model.values[m])
+    ok = np.asarray(ds.ok.values[m, i]) == 1
     level = float(ds.attrs.get("quantile_level", 0.9))
     conf = float(ds.attrs.get("confidence", 0.95))
     fig, grid = new_figure(2, 2, figsize=(10, 6.5))
     axes = grid.ravel()
-    fig.suptitle(f"Monte Carlo convergence at the {where}", fontsize=10)
+    fig.suptitle(f"Monte Carlo convergence at the {where} ({model} model)", fontsize=10)
     panels = [
         ("rate_of_penetration", "J = E[R] [m/s]", None),
         ("stick_slip_factor", f"S quantile {100 * level:g}%", "stick_slip_factor"),
@@ -281,7 +286,7 @@ def convergence(source: Any) -> Figure | None:
         if var not in ds:
             ax.set_visible(False)
             continue
-        x = np.asarray(ds[var].values[i], float)
+        x = np.asarray(ds[var].values[m, i], float)
         x = x[ok & np.isfinite(x)]
         if x.size == 0:
             ax.set_visible(False)
@@ -373,7 +378,7 @@ def constraint(source: Any, name: str, *, robust: bool = False, ax: Axes | None 
     ds = as_dataset(source)
     det_title, rob_title, (det_label, symbol), log = _CONSTRAINT_TITLES[name]
     if not robust:
-        values = _constraint(ds, "det_constraint", name)
+        values = _deterministic(ds, name)
         return line_plot(ds, values, det_title, det_label, limit=_limit(ds, name), log=log, ax=ax)
     lvl = float(ds.attrs.get("quantile_level", 0.9))
     pct = rf"{100 * lvl:g}\%"  # inside mathtext
@@ -381,12 +386,12 @@ def constraint(source: Any, name: str, *, robust: bool = False, ax: Axes | None 
     unit = " [MPa]" if name == "von_mises_max" else " [-]"
     return line_plot(
         ds,
-        _constraint(ds, "q_value", name),
+        np.asarray(ds[f"q_{name}"].values, float),
         f"{rob_title} with {conf} CI",
         f"${symbol}_{{{pct}}}${unit}",
         limit=_limit(ds, name),
-        lows=_constraint(ds, "q_low", name),
-        highs=_constraint(ds, "q_high", name),
+        lows=np.asarray(ds[f"q_{name}_low"].values, float),
+        highs=np.asarray(ds[f"q_{name}_high"].values, float),
         log=log,
         ax=ax,
     )

@@ -15,11 +15,11 @@ from typing import Any
 import numpy as np
 
 from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, NOT_AVAILABLE, UNDECIDED
-from drillopt.units import METRIC_UNITS
+from drillopt.units import METRIC_UNITS, cf_units
 
 from .models import DET_MODELS
 
-__all__ = ["FLAG_ATTRS", "build_dataset", "cf_units"]
+__all__ = ["FLAG_ATTRS", "build_dataset"]
 
 #: CF flag attributes of the status variables.
 FLAG_ATTRS = {
@@ -27,11 +27,6 @@ FLAG_ATTRS = {
     "flag_meanings": "not_available infeasible feasible undecided",
     "units": "1",
 }
-
-
-def cf_units(unit: str) -> str:
-    """A unit of :data:`drillopt.units.METRIC_UNITS` in CF/UDUNITS spelling."""
-    return {"-": "1", "m^2 s + rad^2 s": "m2 s"}.get(unit, unit)
 
 
 def _metric_attrs(key: str, what: str) -> dict[str, str]:
@@ -245,6 +240,11 @@ def _robust_variables(result: Any, coords: dict[str, Any], dv: dict[str, Any]) -
         "point",
         np.array([p.samples for p in pts], np.int64),
         {"units": "1", "long_name": "realizations used by the deciding model"},
+    )
+    dv["screen_samples"] = (
+        "point",
+        np.array([p.decision.screen_n if p.decision else 0 for p in pts], np.int64),
+        {"units": "1", "long_name": "realizations used by the screening model"},
     )
     dv["escalated"] = (
         "point",

@@ -34,19 +34,27 @@ from typing import Any
 
 import numpy as np
 
+from drillopt.api import check_int as _check_int
 from drillopt.config import Config
 from drillopt.errors import InvalidParameterError
 from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, limits_of
 
 from .decide import PointDecision
-from .executor import DEFAULT_CHUNK_SIZE, DaskExecutor, LocalExecutor
+from .envelope_text import format_envelope, write_envelope_report
+from .executor import DEFAULT_CHUNK_SIZE, DaskExecutor, LocalExecutor, _import_distributed
 from .frontier import Band, FrontierPoint, band
 from .grid import grid_points
 from .results import PointResult, StudyResult
-from .runner import _check_int, _Runner
+from .runner import _Runner
 from .store import Store, drillopt_version, strict_json
 
-__all__ = ["EnvelopeResult", "EnvelopeSettings", "run_envelope"]
+__all__ = [
+    "EnvelopeResult",
+    "EnvelopeSettings",
+    "format_envelope",
+    "run_envelope",
+    "write_envelope_report",
+]
 
 ENVELOPE_JSON = "envelope.json"
 ENVELOPE_NC = "envelope.nc"
@@ -294,6 +302,8 @@ def run_envelope(
         _check_int("threads", threads, 1)
     chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
     run_cfg, st = _resolve(config, settings)
+    if scheduler is not None or client is not None:
+        _import_distributed()  # before anything is written: a clear error without dask
     version = drillopt_version()
     show = bool(progress) and sys.stderr.isatty()
     store = Store.open(out, run_cfg, version)

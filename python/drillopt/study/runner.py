@@ -18,13 +18,21 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from drillopt.api import check_int as _check_int
 from drillopt.config import Config
 from drillopt.errors import InvalidParameterError
 from drillopt.robust import sample_schedule
 
 from . import fidelity
 from .decide import Decider, PointDecision, Request
-from .executor import DEFAULT_CHUNK_SIZE, DaskExecutor, DetJob, LocalExecutor, McJob
+from .executor import (
+    DEFAULT_CHUNK_SIZE,
+    DaskExecutor,
+    DetJob,
+    LocalExecutor,
+    McJob,
+    _import_distributed,
+)
 from .grid import grid_points, grid_steps, refinement_points
 from .models import DET_MODELS, ModelSpec, deterministic_model, monte_carlo_model
 from .results import PointResult, StudyResult
@@ -42,12 +50,6 @@ def _log(enabled: bool, msg: str) -> None:
             tqdm.write(msg, file=sys.stderr)
         except Exception:  # pragma: no cover
             print(msg, file=sys.stderr)
-
-
-def _check_int(name: str, value: Any, lo: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, int) or value < lo:
-        raise InvalidParameterError(f"{name}: must be an integer >= {lo}, got {value!r}")
-    return int(value)
 
 
 class _Runner:
@@ -294,6 +296,8 @@ def run_study(
         _check_int("threads", threads, 1)
     chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
     config = _resolve(config, samples, max_samples, seed, refine)
+    if scheduler is not None or client is not None:
+        _import_distributed()  # before anything is written: a clear error without dask
     st = config.study
     version = drillopt_version()
     show = bool(progress) and sys.stderr.isatty()
