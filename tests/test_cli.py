@@ -263,6 +263,48 @@ def test_optimize_passes_arguments(fake_study, capsys, tmp_path):
     assert fake_study["write_report"] == {"result": "RESULT", "out": tmp_path / "o"}
 
 
+def test_max_samples_flags(fake_study, capsys):
+    # below --samples: a usage error (status 2) naming both flags, before anything runs
+    assert main(["optimize", "--samples", "100", "--max-samples", "50"]) == 2
+    err = capsys.readouterr().err
+    assert "--max-samples" in err and "--samples" in err
+    assert "run_study" not in fake_study
+    assert main(["optimize", "--samples", "40", "--max-samples", "320"]) == 0
+    st = fake_study["run_study"]["config"].study
+    assert (st.samples, st.max_samples) == (40, 320)
+    assert main(["optimize", "--max-samples", "0"]) == 0
+    assert fake_study["run_study"]["config"].study.max_samples == 0
+    # a --samples above the preset's maximum raises the maximum (and says so)
+    assert main(["optimize", "--samples", "1000"]) == 0
+    assert fake_study["run_study"]["config"].study.max_samples == 1000
+    assert "raised to --samples" in capsys.readouterr().err
+    assert main(["mc", "--rpm", "100", "--wob", "100", "--samples", "8", "--max-samples",
+                 "4"]) == 2  # fmt: skip
+    assert "--max-samples" in capsys.readouterr().err
+
+
+def test_envelope_flags(monkeypatch, capsys, tmp_path):
+    calls = {}
+    mod = types.ModuleType("drillopt.study.envelope")
+
+    def run_envelope(cfg, out, **kw):
+        calls["run"] = (cfg, out, kw)
+        return "ENV"
+
+    mod.run_envelope = run_envelope
+    mod.format_envelope = lambda r: f"TABLE OF {r}"
+    mod.write_envelope_report = lambda r, out: Path(out) / "report.md"
+    monkeypatch.setitem(sys.modules, "drillopt.study.envelope", mod)
+    argv = ["envelope", "--out", str(tmp_path / "e"), "--samples", "20", "--max-samples", "80",
+            "--refine", "1", "--set", "envelope.rpm=[100, 110]"]  # fmt: skip
+    assert main(argv) == 0
+    cfg, out, kw = calls["run"]
+    assert (cfg.envelope.samples, cfg.envelope.max_samples, cfg.envelope.refine) == (20, 80, 1)
+    assert cfg.envelope.rpm == (100.0, 110.0) and Path(out) == tmp_path / "e"
+    assert "TABLE OF ENV" in capsys.readouterr().out
+    assert main(["envelope", "--samples", "100", "--max-samples", "10"]) == 2
+
+
 def test_optimize_chunk_size(fake_study, capsys):
     assert main(["optimize", "--scheduler", "tcp://h:8786", "--chunk-size", "10"]) == 0
     assert fake_study["run_study"]["chunk_size"] == 10

@@ -1,0 +1,88 @@
+"""The operating envelope against the fake engine: rows, bands, refinement, store."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from drillopt.errors import InvalidParameterError
+from drillopt.study.envelope import EnvelopeSettings, frontier_strategy, run_envelope
+from drillopt.study.envelope_text import format_envelope, write_envelope_report
+
+SETTINGS = EnvelopeSettings(
+    rpm=(100.0, 120.0), wob=(90.0, 100.0, 110.0), samples=40, max_samples=160, refine=2
+)
+
+
+@pytest.fixture
+def cfg(small):
+    # damage limit 0.1: the fake full-order damage 0.1 ss^3 crosses it inside the grid
+    return small(**{"limits.damage_max": 0.1})
+
+
+def test_rows_bands_and_best(tmp_path, fake_engine, cfg):
+    res = run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    env = json.loads((tmp_path / "e" / "envelope.json").read_text())
+    assert [r["rpm"] for r in env["robust"]] == [100.0, 120.0]
+    for row in env["robust"] + env["deterministic"]:
+        assert set(row) >= {"rpm", "wob_max", "wob_low", "wob_high", "J"}
+        if row["wob_low"] is not None and row["wob_high"] is not None:
+            assert row["wob_low"] <= row["wob_max"] <= row["wob_high"]
+            # refinement: the band is narrower than the grid step
+            assert row["wob_high"] - row["wob_low"] < 10.0
+    for key in ("best_robust", "best_deterministic"):
+        assert set(env[key]) >= {"rpm", "wob", "J"}
+    # the deterministic envelope follows the full-order damage 0.1 ss^3 <= 0.1, i.e. ss <= 1:
+    # at 120 RPM, ss = 0.9 + (wob - 90) / 100 <= 1 up to wob = 100
+    det120 = next(r for r in env["deterministic"] if r["rpm"] == 120.0)
+    assert det120["wob_low"] <= 100.0 <= det120["wob_high"]
+    assert res.best_deterministic["rpm"] in (100.0, 120.0)
+    assert "operating envelope" in format_envelope(res)
+    report = write_envelope_report(res)
+    assert (
+        report.exists() and (tmp_path / "e" / "figures" / "figE1_envelope_ratio_map.png").exists()
+    )
+
+
+def test_resume_computes_nothing_more(tmp_path, make_engine, cfg):
+    eng = make_engine()
+    run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    first = json.loads((tmp_path / "e" / "envelope.json").read_text())
+    eng.calls["monte_carlo"].clear()
+    eng.calls["simulate"].clear()
+    run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    assert eng.calls == {"simulate": [], "monte_carlo": []}
+    again = json.loads((tmp_path / "e" / "envelope.json").read_text())
+    assert again["robust"] == first["robust"]
+
+
+def test_frontier_points_are_escalated(tmp_path, fake_engine, small):
+    # the fake reduced model's damage bias (+60 % at 110 kN) puts its decision within its own
+    # error of the limit there: the frontier point goes to the full-order model
+    cfg = small(**{"limits.damage_max": 0.15})
+    res = run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    esc = [(p.rpm, p.wob) for p in res.study.points if p.decision and p.decision.escalated]
+    assert esc and all(p[1] >= 100.0 for p in esc)
+
+
+def test_bad_settings(tmp_path, fake_engine, cfg):
+    bad = EnvelopeSettings(rpm=(100.0,), wob=(90.0,), samples=50, max_samples=20, refine=0)
+    with pytest.raises(InvalidParameterError, match="envelope.max_samples"):
+        run_envelope(cfg, tmp_path / "e", settings=bad, progress=False)
+
+
+def test_strategy_picks_the_lowest_unsettled_point_above_the_feasible_run():
+    from drillopt.study.decide import PointDecision
+
+    def d(final, feasible):
+        pd = PointDecision()
+        pd.final = final
+        pd.screen = {"feasible": feasible}
+        return pd
+
+    keys = [(100.0, 90.0), (100.0, 95.0), (100.0, 100.0), (100.0, 105.0)]
+    dec = {keys[0]: d(True, 1), keys[1]: d(False, 1), keys[2]: d(False, 2), keys[3]: d(True, 0)}
+    assert frontier_strategy(dec, keys) == keys[1]
+    dec[keys[1]].escalated = True
+    assert frontier_strategy(dec, keys) == keys[2]
