@@ -335,8 +335,12 @@ def integrate(
     return res
 
 
-def warm_up() -> float:
-    """Compile the numba functions (a short run of each step form); returns the seconds."""
+def warm_up() -> dict[str, Any]:
+    """Compile the numba functions before anything is timed: short runs (0.05 s) of the dense
+    and the tridiagonal step, with the mean and the random law. ``cache=True`` keeps the
+    machine code in ``benches/__pycache__``, so a second run of the script loads it instead of
+    compiling; either way the timed calls never compile. Returns the seconds and whether the
+    code was compiled or loaded from the cache."""
     t0 = time.perf_counter()
     p = (
         Config.default()
@@ -355,7 +359,16 @@ def warm_up() -> float:
         germs = nm.Germs(bit_rock=np.array([[1.001, 0.002], [0.002, 0.999]]))
         integrate(model, q, germs)
         integrate(model, q, nm.Germs())
-    return time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    funcs = (nk.integrate, nk.fatigue, nk.bit_law)
+    hits = sum(sum(f.stats.cache_hits.values()) for f in funcs)
+    misses = sum(sum(f.stats.cache_misses.values()) for f in funcs)
+    return {
+        "seconds": seconds,
+        "cache_hits": hits,
+        "cache_misses": misses,
+        "compiled": misses > 0 or hits == 0,
+    }
 
 
 # ---------------------------------------------------------------------------------------------
@@ -568,75 +581,88 @@ def _timing_cases() -> list[tuple[str, Config]]:
     ]
 
 
-def time_numba(cfg: Config, repeats: int, seed: int) -> dict[str, Any]:
-    """Per realization: germs, operators (NumPy) and the loop; one realization per repeat."""
-    p = cfg.engine_dict()
-    model = nm.build_model(p, RPM, WOB_KN * 1e3)
-    rng = np.random.default_rng(seed)
-    times, setup, rop = [], [], []
-    for _ in range(repeats):
+def _numba_realizations(model: nm.Model, p: dict, rng: np.random.Generator, count: int):
+    """Seconds per realization of ``count`` realizations (germs + operators + loop), and the
+    seconds of the setup (germs + operators) alone."""
+    total = setup = 0.0
+    for _ in range(count):
         t0 = time.perf_counter()
         germs = nm.draw_germs(model, p["uncertainty"], rng)
         prep = prepare(model, p, germs)
         t1 = time.perf_counter()
-        m = integrate(model, p, germs, prep)
+        integrate(model, p, germs, prep)
         t2 = time.perf_counter()
-        times.append(t2 - t0)
-        setup.append(t1 - t0)
-        rop.append(m["rate_of_penetration"])
+        total += t2 - t0
+        setup += t1 - t0
+    return total / count, setup / count
+
+
+def _engine_realizations(cfg: Config, samples: int, threads: int, seed: int):
+    """Seconds per realization of one ``drillopt.monte_carlo`` call, and its failures."""
+    t0 = time.perf_counter()
+    mc = drillopt.monte_carlo(RPM, WOB_KN, samples=samples, seed=seed, config=cfg, threads=threads)
+    return (time.perf_counter() - t0) / samples, len(mc.failures)
+
+
+def _summary(times: list[float]) -> dict[str, Any]:
+    ms = [1e3 * t for t in times]
+    med = statistics.median(ms)
+    return {"ms": med, "ms_min": min(ms), "ms_all": ms, "per_s": 1e3 / med}
+
+
+def time_case(cfg: Config, repeats: int, numba_count: int, samples: int, seed: int) -> dict:
+    """Interleaved repeats (numba, engine 1 thread, engine 2 threads), so that the three see
+    the same load of the shared machine; medians over the repeats."""
+    p = cfg.engine_dict()
+    model = nm.build_model(p, RPM, WOB_KN * 1e3)
+    rng = np.random.default_rng(seed)
+    # untimed: the engine's first call (thread pool, pages) and one numba realization
+    _engine_realizations(cfg, min(samples, 4), 1, seed)
+    _numba_realizations(model, p, rng, 1)
+    tn, ts, t1, t2, failed = [], [], [], [], 0
+    for _ in range(repeats):
+        a, b = _numba_realizations(model, p, rng, numba_count)
+        tn.append(a)
+        ts.append(b)
+        x, f1 = _engine_realizations(cfg, samples, 1, seed)
+        y, f2 = _engine_realizations(cfg, samples, 2, seed)
+        t1.append(x)
+        t2.append(y)
+        failed += f1 + f2
+    num = _summary(tn)
+    num.update(setup_ms=1e3 * statistics.median(ts), realizations_per_repeat=numba_count)
+    e1, e2 = _summary(t1), _summary(t2)
+    for e in (e1, e2):
+        e["samples"] = samples
     return {
-        "ms": 1e3 * statistics.median(times),
-        "ms_min": 1e3 * min(times),
-        "setup_ms": 1e3 * statistics.median(setup),
-        "repeats": repeats,
         "n": model.n,
-        "R_mean": float(np.mean(rop)),
-    }
-
-
-def time_engine(cfg: Config, samples: int, repeats: int, threads: int, seed: int) -> dict:
-    times, failed, rop = [], 0, 0.0
-    for r in range(repeats):
-        t0 = time.perf_counter()
-        mc = drillopt.monte_carlo(
-            RPM, WOB_KN, samples=samples, seed=seed + r, config=cfg, threads=threads
-        )
-        times.append((time.perf_counter() - t0) / samples)
-        failed += len(mc.failures)
-        rop = float(np.nanmean(mc.metrics["rate_of_penetration"]))
-    ms = 1e3 * statistics.median(times)
-    return {
-        "ms": ms,
-        "ms_min": 1e3 * min(times),
-        "per_s": 1e3 / ms,
-        "samples": samples,
         "repeats": repeats,
-        "threads": threads,
-        "failed": failed,
-        "R_mean": rop,
+        "numba": num,
+        "engine_1": e1,
+        "engine_2": e2,
+        "engine_failed": failed,
+        "ratio_1": num["ms"] / e1["ms"],
+        "ratio_2": num["ms"] / e2["ms"],
+        "ratio_1_paired_median": statistics.median(a / b for a, b in zip(tn, t1, strict=True)),
     }
 
 
 def timing(quick: bool, seed: int, samples: int | None, verbose: bool = True) -> dict[str, Any]:
     say = print if verbose else (lambda *a, **k: None)
-    reps_numba = 5 if quick else 9
-    reps_engine = 3 if quick else 5
+    repeats = 5 if quick else 7
     rows: dict[str, Any] = {}
     for name, cfg in _timing_cases():
         full = cfg.model.kind == "full"
         k = samples or ((4 if quick else 8) if full else (16 if quick else 32))
-        rn = max(5, reps_numba // 2) if full else reps_numba
-        say(f"  timing {name} ...", flush=True)
-        num = time_numba(cfg, rn, seed)
-        e1 = time_engine(cfg, k, reps_engine, 1, seed)
-        e2 = time_engine(cfg, k, reps_engine, 2, seed)
-        rows[name] = {
-            "numba": num,
-            "engine_1": e1,
-            "engine_2": e2,
-            "ratio_1": num["ms"] / e1["ms"],
-            "ratio_2": num["ms"] / e2["ms"],
-        }
+        count = 1 if full else (2 if quick else 4)
+        load = os.getloadavg()[0]
+        say(
+            f"  {name}: {repeats} repeats of {count} numba and {k} engine realizations "
+            f"(load average {load:.1f}) ...",
+            flush=True,
+        )
+        rows[name] = time_case(cfg, repeats, count, k, seed)
+        rows[name]["load_average_before"] = load
     return rows
 
 
@@ -687,11 +713,10 @@ def main(argv: list[str] | None = None) -> int:
         f"numba {env['numba']}, numpy {env['numpy']}, drillopt {env['drillopt']}, "
         f"{env['cpus']} CPUs"
     )
-    t_jit = warm_up()
-    print(
-        f"JIT warm-up (compile or load from cache, short runs of both step forms): {t_jit:.2f} s\n"
-    )
-    result: dict[str, Any] = {"environment": env, "jit_warm_up_s": t_jit}
+    jit = warm_up()
+    how = "compiled" if jit["compiled"] else "loaded from benches/__pycache__"
+    print(f"JIT warm-up, short runs of both step forms ({how}): {jit['seconds']:.2f} s\n")
+    result: dict[str, Any] = {"environment": env, "jit_warm_up": jit}
     rc = 0
     if not args.timing_only:
         result["cross_check"] = cross_check(args.seed)
@@ -706,8 +731,9 @@ def main(argv: list[str] | None = None) -> int:
         print()
         print_table(rows)
         print(
-            "\nnumba: one realization per repeat (NumPy germs + operators + numba loop), "
-            "1 thread; engine: drillopt.monte_carlo wall time / realizations."
+            "\nnumba: NumPy germs + operators + numba loop per realization, 1 thread; engine: "
+            "drillopt.monte_carlo wall time / realizations. Medians over interleaved repeats; "
+            "the 2-thread column only means something when the machine is otherwise idle."
         )
     if args.json:
         args.json.write_text(json.dumps(result, indent=2, default=float))
