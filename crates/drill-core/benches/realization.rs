@@ -5,19 +5,18 @@ use std::sync::atomic::{AtomicBool, AtomicUsize};
 use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use drill_core::model::DynamicModel;
+use drill_core::modal::DynamicModel;
 use drill_core::params::{Basis, ModelKind};
-use drill_core::simulate::{run, run_with, Germs, Record, StepForm};
-use drill_core::{run_monte_carlo, McOptions, Params};
+use drill_core::run::{run, run_with, RunOptions, StepForm};
+use drill_core::uncertainty::Germs;
+use drill_core::{run_monte_carlo, McOptions, Params, Record};
 
-/// the paper's 13-mode model, the default reduced model, and the full-order model.
+/// the paper's 13-mode model, the default reduced model (the two presets), and the full-order
+/// model.
 fn models() -> Vec<(&'static str, Params)> {
-    let paper = Params::default();
-    let mut default = Params::default();
-    default.model.basis = Basis::ClampedTop;
-    default.model.axial_modes = 6;
-    default.model.torsional_modes = 12;
-    let mut full = Params::default();
+    let paper = Params::preset("paper").unwrap();
+    let default = Params::preset("default").unwrap();
+    let mut full = paper.clone();
     full.model.kind = ModelKind::Full;
     full.model.basis = Basis::ClampedTop;
     vec![
@@ -45,7 +44,10 @@ fn realization(c: &mut Criterion) {
                         &Germs::default(),
                         Record::Nothing,
                         None,
-                        StepForm::Dense,
+                        RunOptions {
+                            form: StepForm::Dense,
+                            ..RunOptions::default()
+                        },
                     )
                     .unwrap()
                 })
@@ -60,7 +62,7 @@ fn monte_carlo(c: &mut Criterion) {
     let count = 16;
     g.sample_size(10).measurement_time(Duration::from_secs(10));
     g.throughput(Throughput::Elements(count as u64));
-    let p = Params::default();
+    let p = Params::preset("paper").unwrap();
     // the baseline in the same run: realizations one by one instead of in batches of four.
     for (threads, batch) in [(1usize, true), (2, true), (1, false), (2, false)] {
         let mut opts = McOptions::new(0, count, 2010, Some(threads));

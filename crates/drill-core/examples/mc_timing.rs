@@ -1,4 +1,4 @@
-//! wall time of a Monte Carlo of the paper's 13-mode model:
+//! wall time of a Monte Carlo of the paper's 13-mode model (the `paper` preset):
 //! `cargo run --release --example mc_timing -- [count] [threads]`
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
@@ -6,7 +6,7 @@ use drill_core::{run_monte_carlo, McOptions, Params};
 
 fn main() {
     let count: usize = std::env::args().nth(1).map_or(16, |s| s.parse().unwrap());
-    let p = Params::default();
+    let p = Params::preset("paper").unwrap();
     let threads: usize = std::env::args().nth(2).map_or(1, |s| s.parse().unwrap());
     let opts = McOptions::new(0, count, 2010, Some(threads));
     let t = std::time::Instant::now();

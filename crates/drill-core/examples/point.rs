@@ -1,10 +1,11 @@
-//! prints the metrics of one run: `cargo run --release --example point -- [full|reduced] [free-free|clamped-top] [axial] [torsional] [rpm] [wob_kN]`
+//! prints the metrics of one run of the `paper` preset's data:
+//! `cargo run --release --example point -- [full|reduced] [free-free|clamped-top] [axial] [torsional] [rpm] [wob_kN] [dt]`
 use drill_core::params::{Basis, ModelKind};
 use drill_core::{simulate, Params, Record};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let mut p = Params::default();
+    let mut p = Params::preset("paper").unwrap();
     p.model.kind = if a.get(1).map(|s| s.as_str()) == Some("full") {
         ModelKind::Full
     } else {
@@ -15,8 +16,12 @@ fn main() {
     } else {
         Basis::FreeFree
     };
-    p.model.axial_modes = a.get(3).map_or(4, |s| s.parse().unwrap());
-    p.model.torsional_modes = a.get(4).map_or(7, |s| s.parse().unwrap());
+    if let Some(ax) = a.get(3) {
+        p.model.axial_modes = ax.parse().unwrap();
+    }
+    if let Some(tors) = a.get(4) {
+        p.model.torsional_modes = tors.parse().unwrap();
+    }
     let rpm = a.get(5).map_or(100.0, |s| s.parse().unwrap());
     let wob = a
         .get(6)
@@ -25,7 +30,7 @@ fn main() {
     if let Some(dt) = a.get(7) {
         p.integration.time_step = dt.parse().unwrap();
     }
-    let f = drill_core::model::frequencies(&p, wob).unwrap();
+    let f = drill_core::modal::frequencies(&p, wob).unwrap();
     let hz = |v: &[f64], k: usize| {
         v.iter()
             .take(k)

@@ -1,14 +1,20 @@
-//! min-of-N wall time of one realization: `cargo run --release --example timing -- AX TORS [basis] [N]`
-use drill_core::model::DynamicModel;
+//! min-of-N wall time of one realization of the `paper` preset's data (deterministic):
+//! `cargo run --release --example timing -- [AX] [TORS] [basis] [N]`
+use drill_core::modal::DynamicModel;
 use drill_core::params::Basis;
-use drill_core::simulate::{run, Germs, Record};
-use drill_core::Params;
+use drill_core::run::run;
+use drill_core::uncertainty::Germs;
+use drill_core::{Params, Record};
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
-    let mut p = Params::default();
-    p.model.axial_modes = a.get(1).map_or(4, |s| s.parse().unwrap());
-    p.model.torsional_modes = a.get(2).map_or(7, |s| s.parse().unwrap());
+    let mut p = Params::preset("paper").unwrap();
+    if let Some(ax) = a.get(1) {
+        p.model.axial_modes = ax.parse().unwrap();
+    }
+    if let Some(tors) = a.get(2) {
+        p.model.torsional_modes = tors.parse().unwrap();
+    }
     if a.get(3).map(|s| s.as_str()) == Some("clamped-top") {
         p.model.basis = Basis::ClampedTop;
     }

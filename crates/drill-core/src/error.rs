@@ -31,7 +31,8 @@ pub enum DrillError {
 }
 
 impl DrillError {
-    pub(crate) fn invalid(field: &str, message: impl Into<String>) -> Self {
+    /// an [`DrillError::InvalidParameter`] of `field`.
+    pub fn invalid(field: &str, message: impl Into<String>) -> Self {
         DrillError::InvalidParameter {
             field: field.to_string(),
             message: message.into(),

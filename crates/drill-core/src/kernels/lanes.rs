@@ -1,5 +1,6 @@
-//! lane arithmetic: the bit law and the first Newton step written once, for one `f64` (one
-//! realization) and for [`F64x4`] (four realizations stepped together, one per vector lane).
+//! lane arithmetic: the bit law and the first Newton iteration written once, for one `f64`
+//! (one realization) and for [`F64x4`] (four realizations stepped together, one per vector
+//! lane; a wider pack is one more [`Pack`] impl).
 //!
 //! every operation is an IEEE operation applied lane by lane (no fused multiply-add, the same
 //! order), so a realization gives the same bits in a lane of a batch as alone.
@@ -15,8 +16,6 @@ pub trait Real:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
-    /// the number of lanes.
-    const LANES: usize;
     fn splat(x: f64) -> Self;
     fn sqrt(self) -> Self;
     /// `if self > other { then } else { otherwise }`, lane by lane (false for NaN).
@@ -25,8 +24,26 @@ pub trait Real:
     fn lane(self, i: usize) -> f64;
 }
 
+/// `N` lanes in one value: `f64` holds one, [`F64x4`] four.
+pub trait Pack<const N: usize>: Real {
+    fn pack(lanes: [f64; N]) -> Self;
+}
+
+impl Pack<1> for f64 {
+    #[inline(always)]
+    fn pack(lanes: [f64; 1]) -> Self {
+        lanes[0]
+    }
+}
+
+impl Pack<4> for F64x4 {
+    #[inline(always)]
+    fn pack(lanes: [f64; 4]) -> Self {
+        F64x4(lanes)
+    }
+}
+
 impl Real for f64 {
-    const LANES: usize = 1;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         x
@@ -95,7 +112,6 @@ impl Neg for F64x4 {
 }
 
 impl Real for F64x4 {
-    const LANES: usize = 4;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         F64x4([x; 4])

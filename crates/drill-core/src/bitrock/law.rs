@@ -1,9 +1,8 @@
-//! the bit-rock interaction law: Eq. 18 with `Z(ω) = ω / sqrt(ω² + e²)` and its random
-//! version, Eq. 31-35 (SPEC 4).
+//! the bit-rock interaction law: Eq. 17-18 with `Z(ω) = ω / sqrt(ω² + e²)` and its random
+//! version, Eq. 31-35 (SPEC 4), written once over [`Real`] (one realization or a batch).
 
+use crate::kernels::lanes::Real;
 use crate::params::BitRockParams;
-
-use crate::lanes::Real;
 
 /// axial force `f` (N) and torque `t` (N m) on the bit with their jacobian
 /// `∂(f, t) / ∂(u̇, ω)` (of one realization, or of a batch lane by lane: [`Real`]).
@@ -13,6 +12,18 @@ pub struct BitForces<R = f64> {
     pub torque: R,
     /// `[[∂f/∂u̇, ∂f/∂ω], [∂t/∂u̇, ∂t/∂ω]]`.
     pub jacobian: [[R; 2]; 2],
+}
+
+impl BitForces {
+    /// the force and torque `f` without their jacobian (NaN: not evaluated).
+    #[inline(always)]
+    pub fn without_jacobian(f: [f64; 2]) -> Self {
+        Self {
+            force: f[0],
+            torque: f[1],
+            jacobian: [[f64::NAN; 2]; 2],
+        }
+    }
 }
 
 /// floors of the random law's `A_b` (SPEC 4): `u̇` (m/s) and `ω` (rad/s).

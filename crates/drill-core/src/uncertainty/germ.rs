@@ -5,10 +5,9 @@
 //! `δ² = E‖G - I‖²_F / p` (Eq. 29).
 
 use rand::Rng;
-use rand_chacha::rand_core::SeedableRng;
-use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Gamma, StandardNormal};
 
+use super::streams::realization_rng;
 use crate::error::{DrillError, Result};
 use crate::params::max_dispersion;
 
@@ -61,16 +60,6 @@ pub fn check_dispersion(p: usize, delta: f64) -> Result<()> {
         ));
     }
     Ok(())
-}
-
-/// the generator of realization `j` of a study: `ChaCha8Rng::seed_from_u64(seed)` on stream
-/// `j`, positioned at the start of substream `k` (one per germ: M, C, K, bit-rock), so that
-/// changing one dispersion leaves the draws of the other germs unchanged.
-pub fn realization_rng(seed: u64, realization: u64, substream: u32) -> ChaCha8Rng {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(realization);
-    rng.set_word_pos(u128::from(substream) << 40);
-    rng
 }
 
 /// `size` independent germs (realization `s` on stream `s`), flattened `(size, p, p)`.

@@ -1,84 +1,10 @@
-//! metrics of one realization over the window `(t0, t1)` (Section 4, Appendices B-C, SPEC 5).
+//! fatigue of the monitored point over the window (Appendix C, SPEC 5): `σ_a`, `σ_m` from
+//! the extremes of `σ` (Eq. 54), Goodman's equivalent stress (Eq. 53), Wöhler's curve
+//! `N σ_eq^b = c` (Eq. 55), Miner's sum `d̃ = n / N` (Eq. 56) and its extrapolation to the
+//! penetration `p_r` (Eq. 42). the number of cycles `n` is counted by band crossings (the
+//! default), revolutions or rainflow (ASTM E1049).
 
 use crate::params::{CycleCount, FatigueParams};
-
-/// metrics of one run, SI units (stresses in Pa).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Metrics {
-    /// mean rate of penetration `R`, Eq. 38 (m/s).
-    pub rate_of_penetration: f64,
-    /// stick-slip factor, Eq. 45.
-    pub stick_slip_factor: f64,
-    /// max von Mises stress at the monitored point (Pa).
-    pub von_mises_max: f64,
-    /// `σ_a`, Eq. 54 (Pa).
-    pub stress_amplitude: f64,
-    /// `σ_m`, Eq. 54 (Pa).
-    pub stress_mean: f64,
-    /// number of cycles `n` of Miner's rule.
-    pub fatigue_cycles: f64,
-    /// damage extrapolated to `p_r`, Eq. 42.
-    pub fatigue_damage: f64,
-    /// min and max of the bit speed (rad/s), Eq. 46.
-    pub bit_speed_min: f64,
-    pub bit_speed_max: f64,
-    /// mean weight on bit, `-mean(f_bit)` (N, positive in compression).
-    pub weight_on_bit_mean: f64,
-    /// fraction of the window with `u̇_bit < 0` or `f_bit > 0`.
-    pub bounce_fraction: f64,
-    /// fraction of the window with `|ω_bit| < 0.1 rad/s`.
-    pub stick_fraction: f64,
-    /// drilled length `p_d` in the window (m).
-    pub drilled_length: f64,
-    /// `∫ ‖ū‖² dt` over the window (m² s), for `conv(n_s)` of Fig. 11.
-    pub displacement_norm_integral: f64,
-    /// largest number of Newton iterations in one step.
-    pub newton_iterations_max: f64,
-    /// wall time of the run (s); for a realization integrated in a batch of four
-    /// ([`crate::simulate::run_batch`]), a quarter of the batch's.
-    pub wall_time_s: f64,
-}
-
-impl Metrics {
-    /// (name, value) pairs in a fixed order; the names are the public keys.
-    pub fn pairs(&self) -> [(&'static str, f64); 16] {
-        [
-            ("rate_of_penetration", self.rate_of_penetration),
-            ("stick_slip_factor", self.stick_slip_factor),
-            ("von_mises_max", self.von_mises_max),
-            ("stress_amplitude", self.stress_amplitude),
-            ("stress_mean", self.stress_mean),
-            ("fatigue_cycles", self.fatigue_cycles),
-            ("fatigue_damage", self.fatigue_damage),
-            ("bit_speed_min", self.bit_speed_min),
-            ("bit_speed_max", self.bit_speed_max),
-            ("weight_on_bit_mean", self.weight_on_bit_mean),
-            ("bounce_fraction", self.bounce_fraction),
-            ("stick_fraction", self.stick_fraction),
-            ("drilled_length", self.drilled_length),
-            (
-                "displacement_norm_integral",
-                self.displacement_norm_integral,
-            ),
-            ("newton_iterations_max", self.newton_iterations_max),
-            ("wall_time_s", self.wall_time_s),
-        ]
-    }
-
-    /// the public keys, in the order of [`Metrics::pairs`].
-    pub fn names() -> [&'static str; 16] {
-        Metrics::default().pairs().map(|(k, _)| k)
-    }
-}
-
-/// von Mises stress at radius `r_0` (Appendix B with Eq. 12-13, SPEC 5):
-/// `σ_xx = E (u' + ½u'² + ½ r_0² θ'²)`, `τ = G r_0 θ'`, `σ = k_f sqrt(σ_xx² + 3 τ²)` (Pa).
-#[inline(always)]
-pub fn von_mises(strain: f64, twist: f64, r0: f64, e: f64, g: f64, kf: f64) -> f64 {
-    let sxx = e * (strain + 0.5 * strain * strain + 0.5 * r0 * r0 * twist * twist);
-    let tau = g * r0 * twist;
-    kf * (sxx * sxx + 3.0 * tau * tau).sqrt()
-}
 
 /// a rainflow cycle: range and mean of the stress, and its count (1 or 0.5).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -189,9 +115,40 @@ pub fn goodman(amplitude: f64, mean: f64, ultimate: f64) -> f64 {
     }
 }
 
-/// fatigue of Appendix C over the window's von Mises stress `sigma` (Pa): returns
-/// `(σ_a, σ_m, n, d̃)` with `d̃ = n σ_eq^b / c` (Eq. 56, stress in MPa).
-pub fn fatigue(sigma: &[f64], f: &FatigueParams, revolutions: f64) -> (f64, f64, f64, f64) {
+/// the fatigue of a window (Appendix C): `σ_a`, `σ_m` (Eq. 54, Pa), the number of cycles `n`
+/// and the damage `d̃` of the window (Eq. 56).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fatigue {
+    pub amplitude: f64,
+    pub mean: f64,
+    pub cycles: f64,
+    pub damage: f64,
+}
+
+/// the damage extrapolated to the penetration `p_r` (Eq. 42): `d = d̃ p_r / p_d`, infinite
+/// when the window drilled nothing (`p_d <= 0`).
+pub fn extrapolated_damage(window_damage: f64, reference_penetration: f64, drilled: f64) -> f64 {
+    if drilled > 0.0 {
+        window_damage * reference_penetration / drilled
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// miner's damage of `n` cycles of amplitude `a` and mean `m` (MPa, Eq. 53, 55-56):
+/// `d̃ = n σ_eq^b / c`, `σ_eq` from Goodman's line.
+#[inline]
+pub fn miner(n: f64, a: f64, m: f64, f: &FatigueParams) -> f64 {
+    if n == 0.0 || a == 0.0 {
+        0.0
+    } else {
+        n * goodman(a, m, f.ultimate_strength * 1e-6).powf(f.wohler_exponent) / f.wohler_coefficient
+    }
+}
+
+/// fatigue of Appendix C over the window's von Mises stress `sigma` (Pa), the cycles counted
+/// as `f.cycles` says (`revolutions`: `Ω (t1 - t0) / 2π`).
+pub fn fatigue(sigma: &[f64], f: &FatigueParams, revolutions: f64) -> Fatigue {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for &s in sigma {
         lo = lo.min(s);
@@ -200,14 +157,7 @@ pub fn fatigue(sigma: &[f64], f: &FatigueParams, revolutions: f64) -> (f64, f64,
     let amp = 0.5 * (hi - lo);
     let mean = 0.5 * (hi + lo);
     let mpa = 1e-6;
-    let ult = f.ultimate_strength * mpa;
-    let miner = |n: f64, a: f64, m: f64| {
-        if n == 0.0 || a == 0.0 {
-            0.0
-        } else {
-            n * goodman(a, m, ult).powf(f.wohler_exponent) / f.wohler_coefficient
-        }
-    };
+    let miner = |n: f64, a: f64, m: f64| miner(n, a, m, f);
     let (n, damage) = match f.cycles {
         CycleCount::Crossings => {
             let n = band_crossings(sigma, mean, amp, f.hysteresis);
@@ -224,7 +174,12 @@ pub fn fatigue(sigma: &[f64], f: &FatigueParams, revolutions: f64) -> (f64, f64,
             (n, d)
         }
     };
-    (amp, mean, n, damage)
+    Fatigue {
+        amplitude: amp,
+        mean,
+        cycles: n,
+        damage,
+    }
 }
 
 #[cfg(test)]
@@ -264,11 +219,32 @@ mod tests {
     }
 
     #[test]
-    fn goodman_and_miner_match_appendix_c() {
-        // σ_a = 57.4 MPa, σ_m = 129.7 MPa, n = 15: d̃ = n (σ_a / (1 - σ_m/650))³ / 4.16e11.
-        let seq = goodman(57.4, 129.7, 650.0);
-        assert!((seq - 57.4 / (1.0 - 129.7 / 650.0)).abs() < 1e-12);
-        let d = 15.0 * seq.powi(3) / 4.16e11;
-        assert!((d * 2000.0 / 0.12944 - 0.2055).abs() < 2e-3);
+    fn goodman_miner_and_eq_42_give_the_spec_damage() {
+        // SPEC 7: σ_a = 57.4 MPa, σ_m = 129.7 MPa, n = 15 and p_d = 40 s × 3.236e-3 m/s give
+        // the damage 0.206 extrapolated to 2000 m.
+        let f = crate::params::Params::paper().fatigue.clone();
+        let d = miner(15.0, 57.4, 129.7, &f);
+        let drilled = 40.0 * 3.236e-3;
+        let damage = extrapolated_damage(d, f.reference_penetration, drilled);
+        assert!((damage - 0.206).abs() < 0.01 * 0.206, "damage {damage}");
+        // Goodman's line: σ_eq = σ_a at σ_m = 0, infinite at the ultimate strength.
+        assert_eq!(goodman(57.4, 0.0, 650.0), 57.4);
+        assert_eq!(goodman(57.4, 650.0, 650.0), f64::INFINITY);
+        assert_eq!(extrapolated_damage(d, 2000.0, 0.0), f64::INFINITY);
+    }
+
+    #[test]
+    fn a_sine_gives_its_amplitude_mean_and_periods() {
+        // 10 periods of 100 + 20 sin: σ_a = 20, σ_m = 100, n = 10 crossings, and the damage
+        // of 10 cycles at (20, 100) MPa (inputs in Pa).
+        let x: Vec<f64> = (0..=10_000)
+            .map(|i| 1e6 * (100.0 - 20.0 * (2.0 * std::f64::consts::PI * i as f64 / 1000.0).cos()))
+            .collect();
+        let f = crate::params::Params::paper().fatigue.clone();
+        let r = fatigue(&x, &f, 0.0);
+        assert!((r.amplitude - 20e6).abs() < 1.0 && (r.mean - 100e6).abs() < 1.0);
+        assert_eq!(r.cycles, 10.0);
+        let expected = 10.0 * (20.0f64 / (1.0 - 100.0 / 650.0)).powi(3) / 4.16e11;
+        assert!((r.damage - expected).abs() < 1e-9 * expected);
     }
 }

@@ -5,12 +5,14 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use rayon::prelude::*;
 
+use super::batch::run_batch_with;
+use super::{run_with, Record, RunOptions, Simulation, BATCH};
 use crate::error::{DrillError, Result};
-use crate::germ::{realization_rng, sample_germ};
-use crate::metrics::Metrics;
-use crate::model::{DynamicModel, Structure};
+use crate::kernels::Kernel;
+use crate::modal::{DynamicModel, Structure};
 use crate::params::Params;
-use crate::simulate::{run, run_batch, Germs, Record, Simulation, BATCH};
+use crate::response::Metrics;
+use crate::uncertainty::{draw_germs, Germs};
 
 /// one realization's metrics and, when kept, its decimated `(time, bit speed)`.
 type Outcome = (
@@ -28,9 +30,11 @@ pub struct McOptions {
     pub threads: Option<usize>,
     /// keep the decimated bit speed of the first `keep_bit_speed` realizations.
     pub keep_bit_speed: usize,
-    /// integrate realizations four at a time ([`run_batch`]; the results are the same bits
-    /// either way, only the time differs).
+    /// integrate realizations four at a time ([`super::run_batch`]; the results are the same
+    /// bits either way, only the time differs).
     pub batch: bool,
+    /// the kernel of every realization; `None`: [`crate::kernels::active`] at the start.
+    pub kernel: Option<Kernel>,
 }
 
 impl McOptions {
@@ -43,6 +47,7 @@ impl McOptions {
             threads,
             keep_bit_speed: 0,
             batch: true,
+            kernel: None,
         }
     }
 }
@@ -53,25 +58,6 @@ pub struct McOutput {
     pub results: Vec<std::result::Result<Metrics, DrillError>>,
     pub time: Vec<f64>,
     pub bit_speed: Vec<Vec<f64>>,
-}
-
-/// the germs of realization `j` for a model of `n` modes and `rigid` rigid modes.
-pub fn draw_germs(params: &Params, n: usize, rigid: usize, seed: u64, j: u64) -> Result<Germs> {
-    let u = &params.uncertainty;
-    let draw = |k: u32, p: usize, delta: f64| -> Result<Option<Vec<f64>>> {
-        if delta == 0.0 {
-            return Ok(None);
-        }
-        let mut rng = realization_rng(seed, j, k);
-        sample_germ(p, delta, &mut rng).map(Some)
-    };
-    let bit = draw(3, 2, u.bit_rock)?.map(|g| [[g[0], g[1]], [g[2], g[3]]]);
-    Ok(Germs {
-        mass: draw(0, n, u.mass)?,
-        damping: draw(1, n, u.damping)?,
-        stiffness: draw(2, n - rigid, u.stiffness)?,
-        bit_rock: bit,
-    })
 }
 
 /// runs realizations `first .. first + count` at `rpm` (rev/min) and `f_c = wob` (N).
@@ -85,6 +71,21 @@ pub fn run_monte_carlo(
     progress: &AtomicUsize,
     cancel: &AtomicBool,
 ) -> Result<McOutput> {
+    let options = RunOptions {
+        kernel: opts.kernel,
+        ..RunOptions::default()
+    };
+    let kernel = options.kernel()?;
+    let options = RunOptions {
+        kernel: Some(kernel),
+        ..options
+    };
+    if opts.threads == Some(0) {
+        return Err(DrillError::invalid(
+            "threads",
+            "must be >= 1 (or None for all cores), got 0",
+        ));
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(opts.threads.unwrap_or(0))
         .build()
@@ -133,12 +134,14 @@ pub fn run_monte_carlo(
             .collect();
         let out: Vec<Result<Simulation>> = if opts.batch && drawn.iter().all(|g| g.is_ok()) {
             let germs: Vec<Germs> = drawn.into_iter().map(|g| g.expect("checked")).collect();
-            run_batch(params, &model, &germs, &records, Some(cancel))
+            run_batch_with(params, &model, &germs, &records, Some(cancel), kernel)
         } else {
             drawn
                 .into_iter()
                 .zip(&records)
-                .map(|(g, &r)| g.and_then(|g| run(params, &model, &g, r, Some(cancel))))
+                .map(|(g, &r)| {
+                    g.and_then(|g| run_with(params, &model, &g, r, Some(cancel), options))
+                })
                 .collect()
         };
         progress.fetch_add(len, Ordering::Relaxed);

@@ -1,0 +1,218 @@
+//! the block loop of the spectral step ([`crate::newmark::spectral`]): per step, for each
+//! `2 x 2` block `k` of `B`, `z_k = u_k + g_f,k f + g_t,k t_b` (the predictor with the last
+//! bit forces), `u_k = B_k z_k + c_0,k + c_1,k t` (the next predictor without this step's
+//! forces) and the first `R` observed forms `Σ_k rows_k · u_k`.
+//!
+//! two kernels: [`advance_portable`] (the scalar reference) and [`advance_avx2`] (AVX2 with
+//! FMA). the summation order is fixed by [`LANES`], whatever the instruction set.
+
+// the kernels index several parallel lane arrays by the same lane: explicit indices read best.
+#![allow(clippy::needless_range_loop)]
+
+use super::Kernel;
+
+/// lanes of the block loop: fixed, so the summation order (and so every bit of the result)
+/// does not depend on the instruction set (SSE2 runs them as four pairs, AVX-512 as one).
+pub const LANES: usize = 8;
+const _: () = assert!(
+    LANES == 8,
+    "advance_avx2 handles LANES = 8 as two 4-wide halves"
+);
+
+/// observed linear forms: the two bit velocities, then `bit_u · q`, strain and twist.
+pub const ROWS: usize = 5;
+
+/// the coefficients of `LANES` blocks, stored lane by lane (a layout the compiler turns into
+/// vector instructions without bounds checks).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(32))]
+pub struct Blocks {
+    /// `B`: `z1' = b[0] z1 + b[1] z2`, `z2' = b[2] z1 + b[3] z2`.
+    pub b: [[f64; LANES]; 4],
+    /// `Q⁻¹ E a_f` and `Q⁻¹ E a_t Ω` (with the constraint terms), first and second component.
+    pub c0: [[f64; LANES]; 2],
+    pub c1: [[f64; LANES]; 2],
+    /// `Q⁻¹ E g_0`, `Q⁻¹ E g_1`: the bit force and torque inputs.
+    pub gf: [[f64; LANES]; 2],
+    pub gt: [[f64; LANES]; 2],
+    /// the observed forms in the `z` basis.
+    pub rows: [[[f64; LANES]; 2]; ROWS],
+}
+
+/// `z` (the predictor of the current step in the eigenbasis) and `u = B z + c` (the next one
+/// without the current bit forces) of `LANES` blocks.
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(32))]
+pub struct BlockState {
+    pub z: [[f64; LANES]; 2],
+    pub u: [[f64; LANES]; 2],
+}
+
+/// the block loop with `kernel`; returns the first `R` forms.
+#[inline(always)]
+pub fn advance<const R: usize>(
+    kernel: Kernel,
+    coef: &[Blocks],
+    state: &mut [BlockState],
+    last: [f64; 2],
+    t: f64,
+) -> [f64; R] {
+    match kernel {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA.
+        Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t) },
+        _ => advance_portable::<R>(coef, state, last, t),
+    }
+}
+
+/// the block loop in plain Rust: the scalar reference. the operations are those of
+/// [`advance_avx2`] in the same order, without its fused multiply-adds: the two agree to
+/// round-off.
+#[inline(always)]
+pub(crate) fn advance_portable<const R: usize>(
+    coef: &[Blocks],
+    state: &mut [BlockState],
+    last: [f64; 2],
+    t: f64,
+) -> [f64; R] {
+    let [force, torque] = last;
+    let mut acc = [[0.0f64; LANES]; R];
+    for (c, s) in coef.iter().zip(state.iter_mut()) {
+        let mut z = [[0.0f64; LANES]; 2];
+        for comp in 0..2 {
+            for l in 0..LANES {
+                z[comp][l] = s.u[comp][l] + (c.gf[comp][l] * force + c.gt[comp][l] * torque);
+            }
+        }
+        let mut u = [[0.0f64; LANES]; 2];
+        for comp in 0..2 {
+            for l in 0..LANES {
+                u[comp][l] = (c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l])
+                    + (c.c0[comp][l] + c.c1[comp][l] * t);
+            }
+        }
+        for (r, acc) in acc.iter_mut().enumerate() {
+            for l in 0..LANES {
+                acc[l] += c.rows[r][0][l] * u[0][l] + c.rows[r][1][l] * u[1][l];
+            }
+        }
+        s.z = z;
+        s.u = u;
+    }
+    // lanes summed pairwise in a fixed order: (l, l+4), then (l, l+2), then (0, 1).
+    std::array::from_fn(|r| {
+        let a = &acc[r];
+        let h: [f64; 4] = std::array::from_fn(|l| a[l] + a[l + 4]);
+        let q = [h[0] + h[2], h[1] + h[3]];
+        q[0] + q[1]
+    })
+}
+
+/// [`advance_portable`] with AVX2 vectors: two `4 x f64` halves per `LANES` blocks.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub(crate) unsafe fn advance_avx2<const R: usize>(
+    coef: &[Blocks],
+    state: &mut [BlockState],
+    last: [f64; 2],
+    t: f64,
+) -> [f64; R] {
+    use std::arch::x86_64::*;
+    let f = _mm256_set1_pd(last[0]);
+    let tq = _mm256_set1_pd(last[1]);
+    let tt = _mm256_set1_pd(t);
+    let mut acc = [[_mm256_setzero_pd(); 2]; R];
+    macro_rules! ld {
+        ($a:expr, $o:expr) => {
+            _mm256_loadu_pd($a.as_ptr().add($o))
+        };
+    }
+    for (c, s) in coef.iter().zip(state.iter_mut()) {
+        for (h, o) in [(0usize, 0usize), (1, 4)] {
+            let mut z = [_mm256_setzero_pd(); 2];
+            for comp in 0..2 {
+                z[comp] = _mm256_fmadd_pd(
+                    ld!(c.gt[comp], o),
+                    tq,
+                    _mm256_fmadd_pd(ld!(c.gf[comp], o), f, ld!(s.u[comp], o)),
+                );
+            }
+            let mut u = [_mm256_setzero_pd(); 2];
+            for comp in 0..2 {
+                u[comp] = _mm256_fmadd_pd(
+                    ld!(c.b[2 * comp], o),
+                    z[0],
+                    _mm256_fmadd_pd(
+                        ld!(c.b[2 * comp + 1], o),
+                        z[1],
+                        _mm256_fmadd_pd(ld!(c.c1[comp], o), tt, ld!(c.c0[comp], o)),
+                    ),
+                );
+            }
+            for (r, acc) in acc.iter_mut().enumerate() {
+                acc[h] = _mm256_fmadd_pd(
+                    ld!(c.rows[r][0], o),
+                    u[0],
+                    _mm256_fmadd_pd(ld!(c.rows[r][1], o), u[1], acc[h]),
+                );
+            }
+            for comp in 0..2 {
+                _mm256_storeu_pd(s.z[comp].as_mut_ptr().add(o), z[comp]);
+                _mm256_storeu_pd(s.u[comp].as_mut_ptr().add(o), u[comp]);
+            }
+        }
+    }
+    std::array::from_fn(|r| {
+        let h = _mm256_add_pd(acc[r][0], acc[r][1]);
+        let q = _mm_add_pd(_mm256_castpd256_pd128(h), _mm256_extractf128_pd::<1>(h));
+        _mm_cvtsd_f64(_mm_add_sd(q, _mm_unpackhi_pd(q, q)))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vector_and_portable_block_loops_agree() {
+        // a deterministic pseudo-random fill of two chunks.
+        let mut x = 0.123456789f64;
+        let mut next = || {
+            x = (x * 997.0 + 0.1).fract();
+            x - 0.5
+        };
+        let mut coef = vec![Blocks::default(); 2];
+        let mut state = vec![BlockState::default(); 2];
+        for c in coef.iter_mut() {
+            for a in
+                c.b.iter_mut()
+                    .chain(&mut c.c0)
+                    .chain(&mut c.c1)
+                    .chain(&mut c.gf)
+                    .chain(&mut c.gt)
+            {
+                a.iter_mut().for_each(|v| *v = next());
+            }
+            for r in c.rows.iter_mut() {
+                r.iter_mut().flatten().for_each(|v| *v = next());
+            }
+        }
+        for s in state.iter_mut() {
+            s.u.iter_mut().flatten().for_each(|v| *v = next());
+        }
+        let mut s2 = state.clone();
+        let a = advance_portable::<ROWS>(&coef, &mut state, [1.5e5, -2e3], 61.25);
+        if Kernel::detect() == Kernel::Avx2 {
+            // SAFETY: detected above.
+            let b = unsafe { advance_avx2::<ROWS>(&coef, &mut s2, [1.5e5, -2e3], 61.25) };
+            for (x, y) in a.iter().zip(&b) {
+                assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0), "{x} vs {y}");
+            }
+            for (p, q) in state.iter().zip(&s2) {
+                for (x, y) in p.u.iter().flatten().zip(q.u.iter().flatten()) {
+                    assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0));
+                }
+            }
+        }
+    }
+}

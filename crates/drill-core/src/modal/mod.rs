@@ -1,0 +1,219 @@
+//! the dynamical model about the prestressed state (Eq. 23-26, SPEC 3): the reduced modal
+//! model or the full-order finite-element model, with the top rotation imposed either by a
+//! Lagrange multiplier on free-free DOFs or by the clamped-top change of variable.
+//!
+//! - [`modes`]: the normal modes of `(K + K_g(u_S)) φ = ω² M φ`, Eq. 24;
+//! - [`reduced`]: the reduced model `ū = Φ q`, Eq. 25-26;
+//! - [`full`]: the full-order model (no reduction).
+
+pub mod full;
+pub mod modes;
+pub mod reduced;
+
+use crate::error::Result;
+use crate::fem::FeModel;
+use crate::linalg::TriSym;
+use crate::params::{Basis, ModelKind, Params};
+use crate::rpm_to_rad_s;
+
+pub use modes::{frequencies, Frequencies};
+
+/// a sparse row `r` of an observation `r · q`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    pub idx: Vec<usize>,
+    pub val: Vec<f64>,
+}
+
+impl Row {
+    pub fn unit(i: usize) -> Self {
+        Self {
+            idx: vec![i],
+            val: vec![1.0],
+        }
+    }
+
+    pub fn dense(values: Vec<f64>) -> Self {
+        Self {
+            idx: (0..values.len()).collect(),
+            val: values,
+        }
+    }
+
+    #[inline(always)]
+    pub fn dot(&self, x: &[f64]) -> f64 {
+        if self.idx.len() == x.len() {
+            // dense row (reduced model): idx = 0..n
+            crate::linalg::dot(&self.val, x)
+        } else {
+            self.idx.iter().zip(&self.val).map(|(&i, v)| v * x[i]).sum()
+        }
+    }
+
+    pub fn to_dense(&self, n: usize) -> Vec<f64> {
+        let mut d = vec![0.0; n];
+        for (&i, v) in self.idx.iter().zip(&self.val) {
+            d[i] += v;
+        }
+        d
+    }
+}
+
+/// the observed DOFs: the bit (`u`, `θ`), the two nodes of the stress element and the top.
+#[derive(Debug, Clone)]
+pub struct Observations {
+    pub bit_u: Row,
+    pub bit_theta: Row,
+    /// `u` at the upper and lower node of the stress element.
+    pub stress_u: [Row; 2],
+    /// `θ` (or `θ_rel`) at the upper and lower node of the stress element.
+    pub stress_theta: [Row; 2],
+    /// `θ` at the top: the constraint row `b` of the free-free formulation.
+    pub top_theta: Option<Row>,
+}
+
+/// mass, damping and stiffness of one field as tridiagonal matrices (full-order model).
+#[derive(Debug, Clone)]
+pub struct TriField {
+    pub mass: TriSym,
+    pub damping: TriSym,
+    pub stiffness: TriSym,
+}
+
+/// the structural operators of the model.
+#[derive(Debug, Clone)]
+pub enum Structure {
+    /// mass-normalised modes: `M_r = I`, `K_r = diag(ω_i²)`, `C_r = diag(α + β ω_i²)`;
+    /// the `rigid` rigid-body modes come first (`ω = 0`).
+    Modal {
+        omega: Vec<f64>,
+        rigid: usize,
+        /// `Φᵀ Φ` (row-major) for `‖ū‖² = qᵀ Φᵀ Φ q`.
+        gram: Vec<f64>,
+        /// `Φ_θᵀ 1` and the number of torsional DOFs (free-free basis: to remove `Ω t`).
+        theta_sum: Vec<f64>,
+        theta_count: f64,
+    },
+    /// full-order model, state `[u_0 … u_N | θ-DOFs]`.
+    Full {
+        axial: TriField,
+        torsional: TriField,
+    },
+}
+
+/// the linear part of the dynamics and its observations at one operating point.
+#[derive(Debug, Clone)]
+pub struct DynamicModel {
+    pub n: usize,
+    /// top speed `Ω` (rad/s).
+    pub omega_top: f64,
+    /// reaction `f_c` (N).
+    pub reaction: f64,
+    pub basis: Basis,
+    pub structure: Structure,
+    pub obs: Observations,
+    /// constant load in the model's coordinates: `f_c` put back at the bit axial DOF and,
+    /// with the clamped-top basis, `g = -C Ω 1_θ` (SPEC 3).
+    pub load: Vec<f64>,
+    /// initial velocity (rigid motion: `Ω` in rotation, `u̇_0` axially), model coordinates.
+    pub initial_velocity: Vec<f64>,
+    /// `Ω` added to the observed `θ̇` of the clamped-top basis (total bit speed).
+    pub speed_offset: f64,
+    /// `u_S` at the bit (m).
+    pub static_bit_displacement: f64,
+    /// static strain `u_S'` of the stress element.
+    pub static_strain: f64,
+    pub element_length: f64,
+    /// `α` and `β` of the damping model (used by the random damping matrix).
+    pub alpha: f64,
+    pub beta: f64,
+}
+
+/// quasi-static rate of penetration of the mean bit law with `f_bit = -f_c` (SPEC 3):
+/// `u̇_0 = Z(Ω)² (a_2 f_c - a_1) + a_3 Ω Z(Ω)`.
+pub fn initial_rate_of_penetration(params: &Params, omega: f64, reaction: f64) -> f64 {
+    let b = &params.bit_rock;
+    let z = omega / (omega * omega + b.regularization * b.regularization).sqrt();
+    z * z * (b.a2 * reaction - b.a1) + b.a3 * omega * z
+}
+
+impl DynamicModel {
+    /// the model of `params.model` at top speed `rpm` (rev/min) and reaction `f_c` (N).
+    pub fn new(params: &Params, rpm: f64, reaction: f64) -> Result<Self> {
+        crate::params::validate_operating_point(rpm, reaction)?;
+        let fe = FeModel::new(params, reaction)?;
+        let omega_top = rpm_to_rad_s(rpm);
+        let u0 = initial_rate_of_penetration(params, omega_top, reaction);
+        match params.model.kind {
+            ModelKind::Full => Self::full(params, &fe, omega_top, u0),
+            ModelKind::Reduced => Self::reduced(params, &fe, omega_top, u0),
+        }
+    }
+
+    pub(super) fn common(
+        params: &Params,
+        fe: &FeModel,
+        omega_top: f64,
+        structure: Structure,
+        obs: Observations,
+        load: Vec<f64>,
+        initial_velocity: Vec<f64>,
+    ) -> Self {
+        let e = fe.stress_element();
+        let u_s = &fe.static_displacement;
+        DynamicModel {
+            n: load.len(),
+            omega_top,
+            reaction: fe.reaction,
+            basis: params.model.basis,
+            structure,
+            obs,
+            load,
+            initial_velocity,
+            speed_offset: match params.model.basis {
+                Basis::FreeFree => 0.0,
+                Basis::ClampedTop => omega_top,
+            },
+            static_bit_displacement: u_s[fe.elements],
+            static_strain: (u_s[e + 1] - u_s[e]) / fe.element_length,
+            element_length: fe.element_length,
+            alpha: params.damping.alpha,
+            beta: params.damping.beta,
+        }
+    }
+}
+
+impl DynamicModel {
+    /// `‖ū - Ω t 1_θ‖²` at the generalized displacements `q` and time `t`: the displacement
+    /// from the prestressed state without the imposed rigid rotation (the integrand of the
+    /// paper's `conv(n_s)`, Fig. 11; axial DOFs in m, torsional in rad).
+    pub fn displacement_norm(&self, q: &[f64], t: f64) -> f64 {
+        let rot = self.omega_top * t;
+        match &self.structure {
+            Structure::Modal {
+                gram,
+                theta_sum,
+                theta_count,
+                ..
+            } => {
+                let n = q.len();
+                let mut s = 0.0;
+                for i in 0..n {
+                    let row = &gram[i * n..(i + 1) * n];
+                    s += q[i] * crate::linalg::dot(row, q);
+                }
+                s - 2.0 * rot * crate::linalg::dot(theta_sum, q) + rot * rot * theta_count
+            }
+            Structure::Full { axial, .. } => {
+                let na = axial.mass.len();
+                let sub = if self.basis == Basis::FreeFree {
+                    rot
+                } else {
+                    0.0
+                };
+                q[..na].iter().map(|x| x * x).sum::<f64>()
+                    + q[na..].iter().map(|x| (x - sub).powi(2)).sum::<f64>()
+            }
+        }
+    }
+}

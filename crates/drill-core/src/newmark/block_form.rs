@@ -1,0 +1,175 @@
+//! the real block-diagonal form of a real square matrix with simple eigenvalues: `T Q = Q B`,
+//! `B` with one `2 x 2` block `[[a, b], [-b, a]]` per complex pair `λ = a ± i b` (columns
+//! `Re v`, `Im v`) and `diag(λ_1, λ_2)` per two real eigenvalues (faer `eigen`), checked.
+
+use faer::linalg::solvers::DenseSolveCore;
+use faer::Mat;
+
+use crate::error::{DrillError, Result};
+
+/// `T Q = Q B`: `Q` and `Q⁻¹` row-major `m × m`, the blocks of `B` as `[b11, b12, b21, b22]`.
+#[derive(Debug, Clone)]
+pub struct BlockForm {
+    pub q: Vec<f64>,
+    pub qinv: Vec<f64>,
+    pub blocks: Vec<[f64; 4]>,
+}
+
+/// the block-diagonal form of `t` (row-major `m × m`); an error when `t` is not safely
+/// diagonalisable (`Q⁻¹ Q = I` and `Q⁻¹ T Q = B` to 1e-10, `cond(Q) ≤ 1e7`).
+pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
+    let tm = Mat::<f64>::from_fn(m, m, |i, j| t[i * m + j]);
+    let evd = tm.eigen().map_err(|e| {
+        DrillError::Numerical(format!("eigen decomposition of the step map: {e:?}"))
+    })?;
+    let (s, u) = (evd.S().column_vector(), evd.U());
+    let mut cols: Vec<Vec<f64>> = Vec::with_capacity(m);
+    let mut blocks = Vec::with_capacity(m / 2);
+    let mut reals: Vec<(f64, Vec<f64>)> = Vec::new();
+    let mut j = 0;
+    while j < m {
+        let l = s[j];
+        if l.im == 0.0 {
+            reals.push((l.re, (0..m).map(|i| u[(i, j)].re).collect()));
+            j += 1;
+        } else {
+            if j + 1 >= m {
+                return Err(DrillError::Numerical("unpaired complex eigenvalue".into()));
+            }
+            cols.push((0..m).map(|i| u[(i, j)].re).collect());
+            cols.push((0..m).map(|i| u[(i, j)].im).collect());
+            blocks.push([l.re, l.im, -l.im, l.re]);
+            j += 2;
+        }
+    }
+    for pair in reals.chunks(2) {
+        let (l1, v1) = &pair[0];
+        cols.push(v1.clone());
+        match pair.get(1) {
+            Some((l2, v2)) => {
+                cols.push(v2.clone());
+                blocks.push([*l1, 0.0, 0.0, *l2]);
+            }
+            None => {
+                return Err(DrillError::Numerical(
+                    "odd number of real eigenvalues".into(),
+                ))
+            }
+        }
+    }
+    let q = Mat::<f64>::from_fn(m, m, |i, j| cols[j][i]);
+    let qinv = q.partial_piv_lu().inverse();
+    // check: Q⁻¹ Q = I and Q⁻¹ T Q = B, relative to the scales of T and of the basis.
+    let qq = &qinv * &q;
+    let b = &qinv * (&tm * &q);
+    let mut err_id: f64 = 0.0;
+    let mut err_b: f64 = 0.0;
+    let tscale = (0..m)
+        .flat_map(|i| (0..m).map(move |j| (i, j)))
+        .map(|(i, j)| tm[(i, j)].abs())
+        .fold(0.0, f64::max);
+    for i in 0..m {
+        for j in 0..m {
+            let id = if i == j { 1.0 } else { 0.0 };
+            err_id = err_id.max((qq[(i, j)] - id).abs());
+            let (bi, bj) = (i / 2, j / 2);
+            let expect = if bi == bj {
+                blocks[bi][2 * (i % 2) + (j % 2)]
+            } else {
+                0.0
+            };
+            err_b = err_b.max((b[(i, j)] - expect).abs());
+        }
+    }
+    let norm_inf = |a: &Mat<f64>| {
+        (0..m)
+            .map(|i| (0..m).map(|j| a[(i, j)].abs()).sum::<f64>())
+            .fold(0.0, f64::max)
+    };
+    // round-off in `z` reaches `x` amplified by cond(Q): the drill-string models have
+    // cond(Q) ≈ 5e2-1e4 (errors 1e-15-1e-11); a nearly defective map has a huge one.
+    let cond = norm_inf(&q) * norm_inf(&qinv);
+    // (a zero or non-finite basis gives cond = 0 or NaN: refused too; any inverse has
+    // cond >= 1.)
+    let finite = (0..m).all(|i| (0..m).all(|j| q[(i, j)].is_finite() && qinv[(i, j)].is_finite()));
+    if !(finite
+        && err_id <= 1e-10
+        && err_b <= 1e-10 * tscale.max(1.0)
+        && (1.0..=1e7).contains(&cond))
+    {
+        return Err(DrillError::Numerical(format!(
+            "the step map is not safely diagonalisable (cond(Q) = {cond:e}, \
+             |Q⁻¹Q - I| = {err_id:e}, |Q⁻¹TQ - B| = {err_b:e})"
+        )));
+    }
+    let to_vec = |a: &Mat<f64>| {
+        let mut v = vec![0.0; m * m];
+        for i in 0..m {
+            for j in 0..m {
+                v[i * m + j] = a[(i, j)];
+            }
+        }
+        v
+    };
+    Ok(BlockForm {
+        q: to_vec(&q),
+        qinv: to_vec(&qinv),
+        blocks,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn block_form_of_a_rotation_and_a_real_pair() {
+        // T = diag(R(0.3) * 0.9, 0.5, -0.2) in a skewed basis P: eigenvalues 0.9 e^{±0.3i},
+        // 0.5, -0.2.
+        let (c, s) = (0.9 * 0.3f64.cos(), 0.9 * 0.3f64.sin());
+        let d = [
+            [c, s, 0.0, 0.0],
+            [-s, c, 0.0, 0.0],
+            [0.0, 0.0, 0.5, 0.0],
+            [0.0, 0.0, 0.0, -0.2],
+        ];
+        let p = [
+            [1.0, 0.2, 0.0, 0.1],
+            [0.0, 1.0, 0.3, 0.0],
+            [0.1, 0.0, 1.0, 0.2],
+            [0.0, 0.4, 0.0, 1.0],
+        ];
+        let pm = Mat::<f64>::from_fn(4, 4, |i, j| p[i][j]);
+        let dm = Mat::<f64>::from_fn(4, 4, |i, j| d[i][j]);
+        let tm = &pm * &dm * pm.partial_piv_lu().inverse();
+        let t: Vec<f64> = (0..16).map(|k| tm[(k / 4, k % 4)]).collect();
+        let BlockForm { q, qinv, blocks } = block_diagonalise(&t, 4).unwrap();
+        // Q⁻¹ T Q is the block matrix (checked inside); here: the eigenvalues it found.
+        let pair = blocks.iter().find(|b| b[1] != 0.0).unwrap();
+        assert!((pair[0] - c).abs() < 1e-12 && (pair[1].abs() - s).abs() < 1e-12);
+        assert_eq!(pair[2], -pair[1]);
+        let mut reals: Vec<f64> = blocks
+            .iter()
+            .filter(|b| b[1] == 0.0)
+            .flat_map(|b| [b[0], b[3]])
+            .collect();
+        reals.sort_by(f64::total_cmp);
+        assert!((reals[0] + 0.2).abs() < 1e-12 && (reals[1] - 0.5).abs() < 1e-12);
+        // Q Q⁻¹ = I
+        for i in 0..4 {
+            for j in 0..4 {
+                let x: f64 = (0..4).map(|k| q[i * 4 + k] * qinv[k * 4 + j]).sum();
+                assert!((x - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn a_defective_step_map_is_refused() {
+        // a Jordan block (the velocity oscillation of a displacement constraint): the caller
+        // then keeps the dense step.
+        let t = [-3.0, 1e-3, -4e3, 1.0];
+        let r = block_diagonalise(&t, 2);
+        assert!(r.is_err(), "{:?}", r.map(|f| f.blocks));
+    }
+}

@@ -1,0 +1,145 @@
+//! runs of the model: one realization ([`simulate`], [`run`]), a batch of realizations
+//! integrated together ([`run_batch`]) and the Monte Carlo ([`montecarlo`]), all through the
+//! one time loop of [`time_loop`].
+//!
+//! a run starts from the rigid motion (SPEC 3), takes the spectral step of a reduced model
+//! when its step map is safely diagonalisable (the dense step otherwise) or the tridiagonal
+//! step of the full-order model, and computes its metrics on the window at every step.
+
+pub mod batch;
+pub mod montecarlo;
+pub mod setup;
+pub mod time_loop;
+
+use std::sync::atomic::AtomicBool;
+
+pub use batch::{run_batch, BATCH};
+pub use montecarlo::{run_monte_carlo, McOptions, McOutput};
+pub use setup::{Run, Start};
+
+use crate::bitrock::BitRock;
+use crate::error::Result;
+use crate::kernels::{self, Kernel};
+use crate::modal::{DynamicModel, Structure};
+use crate::newmark::{NewmarkStepper, SpectralStepper, Stepper};
+use crate::params::Params;
+pub use crate::response::{History, Record, Simulation};
+use crate::uncertainty::Germs;
+use setup::{bit_solver, dense_system, output_rows, tri_system};
+use time_loop::{Lane, TimeLoop};
+
+/// the deterministic run at `rpm` (rev/min) and reaction `f_c = wob` (N).
+pub fn simulate(params: &Params, rpm: f64, wob: f64, record: Record) -> Result<Simulation> {
+    let model = DynamicModel::new(params, rpm, wob)?;
+    run(params, &model, &Germs::default(), record, None)
+}
+
+/// how the linear part of a reduced model's step is computed: both give the same
+/// recurrence (to round-off).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum StepForm {
+    /// the eigenbasis of the step map ([`crate::newmark::spectral`], `O(n)` per step), or the
+    /// dense step when the map is not safely diagonalisable.
+    #[default]
+    Auto,
+    /// the dense `2 n²` product in modal coordinates.
+    Dense,
+}
+
+/// the choices of a run that do not change its result beyond round-off.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunOptions {
+    pub form: StepForm,
+    /// the kernel; `None`: [`kernels::active`].
+    pub kernel: Option<Kernel>,
+}
+
+impl RunOptions {
+    /// the kernel of a run started now.
+    pub(crate) fn kernel(&self) -> Result<Kernel> {
+        self.kernel.map_or_else(kernels::active, Ok)
+    }
+}
+
+/// integrates one realization of `model` with `germs`; setting `cancel` stops it within
+/// about a thousand steps.
+pub fn run(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+    record: Record,
+    cancel: Option<&AtomicBool>,
+) -> Result<Simulation> {
+    run_with(params, model, germs, record, cancel, RunOptions::default())
+}
+
+/// [`run`] with a choice of step form (reduced models only) and of kernel.
+pub fn run_with(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+    record: Record,
+    cancel: Option<&AtomicBool>,
+    options: RunOptions,
+) -> Result<Simulation> {
+    let kernel = options.kernel()?;
+    let dt = params.integration.time_step;
+    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+    let rows = output_rows(model);
+    let run = Run::new(params, model, &rows, record, cancel);
+    let drive = run.drive();
+    match &model.structure {
+        Structure::Modal { omega, rigid, .. } => {
+            let sys = dense_system(model, omega, *rigid, germs, dt)?;
+            let solver = bit_solver(params, model, &sys, law);
+            let s0 = Start::new(model, &sys, &law);
+            if options.form == StepForm::Auto {
+                if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
+                    return alone(kernel, run, stepper, solver, s0);
+                }
+            }
+            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+            alone(kernel, run, stepper, solver, s0)
+        }
+        Structure::Full { .. } => {
+            let sys = tri_system(model, germs, dt)?;
+            let solver = bit_solver(params, model, &sys, law);
+            let s0 = Start::new(model, &sys, &law);
+            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+            alone(kernel, run, stepper, solver, s0)
+        }
+    }
+}
+
+/// the time loop of one realization (a batch of one).
+fn alone<S: Stepper>(
+    kernel: Kernel,
+    run: Run,
+    stepper: S,
+    solver: crate::bitrock::BitSolver,
+    s0: Start,
+) -> Result<Simulation> {
+    let mut lanes = [Lane {
+        run,
+        stepper,
+        solver,
+        s0,
+    }];
+    let [result] = kernels::dispatch(kernel, TimeLoop::<S, f64, 1>::new(&mut lanes));
+    result
+}
+
+/// whether a run of the reduced `model` with `germs` takes the spectral step (rather than
+/// falling back to the dense one); `false` for the full-order model.
+pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
+    let Structure::Modal { omega, rigid, .. } = &model.structure else {
+        return Ok(false);
+    };
+    let dt = params.integration.time_step;
+    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+    let sys = dense_system(model, omega, *rigid, germs, dt)?;
+    let s0 = Start::new(model, &sys, &law);
+    let rows = output_rows(model);
+    let run = Run::new(params, model, &rows, Record::Nothing, None);
+    Ok(SpectralStepper::new(&sys, &run.drive(), &s0.state, Kernel::Portable).is_ok())
+}

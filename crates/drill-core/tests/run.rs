@@ -1,0 +1,124 @@
+//! runs and Monte Carlo (`run`): reproducibility, independence from the threads and the
+//! batches, cancellation, and a realization through stick.
+
+mod common;
+
+use std::sync::atomic::{AtomicBool, AtomicUsize};
+
+use common::{default, mc, mc_with, paper, short, strip};
+use drill_core::{run_monte_carlo, simulate, McOptions, Record};
+
+#[test]
+fn monte_carlo_is_reproducible_and_thread_independent() {
+    let p = short(paper());
+    let one = mc(&p, 42, 1, 6);
+    let two = mc(&p, 42, 2, 6);
+    let again = mc(&p, 42, 2, 6);
+    let other = mc(&p, 43, 2, 6);
+    for i in 0..6 {
+        assert_eq!(
+            strip(one[i]),
+            strip(two[i]),
+            "realization {i} depends on the threads"
+        );
+        assert_eq!(strip(two[i]), strip(again[i]));
+        assert_ne!(
+            strip(two[i]).rate_of_penetration,
+            strip(other[i]).rate_of_penetration
+        );
+    }
+    // chunking: realizations 3..6 run alone are the same as inside 0..6.
+    let opts = McOptions::new(3, 3, 42, Some(2));
+    let chunk = mc_with(&p, &opts);
+    for (i, r) in chunk.results.into_iter().enumerate() {
+        assert_eq!(strip(r.unwrap()), strip(one[3 + i]));
+    }
+}
+
+#[test]
+fn zero_dispersions_reproduce_the_deterministic_run_exactly() {
+    // five realizations: a batch of four and one alone.
+    let p = short(paper()).deterministic();
+    let det = simulate(&p, 100.0, 100e3, Record::Nothing).unwrap().metrics;
+    for m in mc(&p, 7, 2, 5) {
+        assert_eq!(strip(m), strip(det));
+    }
+}
+
+#[test]
+fn batches_give_the_bits_of_single_runs() {
+    // all germs random, and the random law alone (mean matrices); two kept bit-speed
+    // histories; nine realizations (two batches and one alone, on two threads).
+    let all = short(paper());
+    let mut law_only = all.clone();
+    law_only.uncertainty.mass = 0.0;
+    law_only.uncertainty.damping = 0.0;
+    law_only.uncertainty.stiffness = 0.0;
+    for p in [all, law_only] {
+        let run = |batch: bool| {
+            let mut opts = McOptions::new(0, 9, 11, Some(2));
+            opts.keep_bit_speed = 2;
+            opts.batch = batch;
+            mc_with(&p, &opts)
+        };
+        let (batched, single) = (run(true), run(false));
+        for (i, (b, s)) in batched.results.iter().zip(&single.results).enumerate() {
+            let (b, s) = (b.as_ref().unwrap(), s.as_ref().unwrap());
+            assert_eq!(strip(*b), strip(*s), "realization {i}");
+        }
+        assert_eq!(batched.time, single.time);
+        assert_eq!(batched.bit_speed, single.bit_speed);
+        assert_eq!(batched.bit_speed.len(), 2);
+    }
+}
+
+#[test]
+fn cancellation_stops_the_run() {
+    let p = paper();
+    let opts = McOptions::new(0, 8, 1, Some(2));
+    let cancel = AtomicBool::new(true);
+    let r = run_monte_carlo(&p, 100.0, 100e3, &opts, &AtomicUsize::new(0), &cancel);
+    assert_eq!(r.unwrap_err(), drill_core::DrillError::Cancelled);
+}
+
+#[test]
+fn zero_threads_is_an_invalid_parameter() {
+    let opts = McOptions::new(0, 1, 1, Some(0));
+    let r = run_monte_carlo(
+        &paper(),
+        100.0,
+        100e3,
+        &opts,
+        &AtomicUsize::new(0),
+        &AtomicBool::new(false),
+    );
+    assert!(
+        matches!(r, Err(drill_core::DrillError::InvalidParameter { field, .. }) if field == "threads")
+    );
+}
+
+#[test]
+fn a_realization_that_reaches_stick_converges() {
+    // realization 36 of seed 2010 at 100 RPM / 110 kN (19-mode clamped-top model) drives the
+    // bit speed through zero, where the 2-D Newton stalls on the 1/ω² of the bit law; the
+    // bracketed fallback must carry it through.
+    let p = default();
+    let opts = McOptions::new(36, 1, 2010, Some(1));
+    let out = run_monte_carlo(
+        &p,
+        100.0,
+        110e3,
+        &opts,
+        &AtomicUsize::new(0),
+        &AtomicBool::new(false),
+    )
+    .unwrap();
+    let m = out.results[0].clone().unwrap();
+    assert!(
+        m.bit_speed_min < 0.1,
+        "expected a stick phase, min bit speed {}",
+        m.bit_speed_min
+    );
+    assert!(m.stick_fraction > 0.0);
+    assert!(m.rate_of_penetration.is_finite() && m.rate_of_penetration > 0.0);
+}
