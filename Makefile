@@ -1,4 +1,4 @@
-.PHONY: install develop test lint fmt bench clean
+.PHONY: install develop test lint stub stubtest fmt bench clean
 
 PYTHON ?= python3
 
@@ -14,16 +14,25 @@ test:
 	cargo test --release --workspace
 	$(PYTHON) -m pytest -q
 
-lint:
+lint: stubtest
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets -- -D warnings
-	ruff check python tests
-	ruff format --check python tests
+	ruff check python tests scripts
+	ruff format --check python tests scripts
+
+# Write python/drillopt/_core.pyi from the compiled module (needs the extension built).
+stub:
+	$(PYTHON) scripts/gen_stub.py
+
+# The stub is what the compiled module gives, and matches it (mypy's stubtest).
+stubtest:
+	$(PYTHON) scripts/gen_stub.py --check
+	$(PYTHON) -m mypy.stubtest drillopt._core
 
 fmt:
 	cargo fmt --all
-	ruff format python tests
-	ruff check --fix python tests
+	ruff format python tests scripts
+	ruff check --fix python tests scripts
 
 bench:
 	cargo bench -p drill-core

@@ -14,7 +14,7 @@ pub fn parse(params_json: &str) -> PyResult<Params> {
 
 /// default_parameters() -> str
 ///
-/// The engine parameters of the paper preset (Appendix D, 4 + 7 + 2 modes) as a JSON object.
+/// The engine parameters of the paper preset (Appendix D, 4 + 7 + 2 modes), a JSON object.
 #[pyfunction]
 pub fn default_parameters() -> String {
     serde_json::to_string(Params::paper()).expect("serialisable")
