@@ -32,7 +32,7 @@ pub enum DrillError {
 
 impl DrillError {
     /// an [`DrillError::InvalidParameter`] of `field`.
-    pub fn invalid(field: &str, message: impl Into<String>) -> Self {
+    pub(crate) fn invalid(field: &str, message: impl Into<String>) -> Self {
         DrillError::InvalidParameter {
             field: field.to_string(),
             message: message.into(),

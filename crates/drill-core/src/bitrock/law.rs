@@ -63,12 +63,7 @@ impl BitRock {
     /// `f = -u̇ / (a_2 Z²) + a_3 ω / (a_2 Z) - a_1 / a_2`,
     /// `t = -u̇ a_4 Z² / ω - a_5 Z`, with `1/Z² = 1 + e²/ω²`, `ω/Z = sqrt(ω² + e²)` and
     /// `Z²/ω = ω / (ω² + e²)`.
-    #[inline(always)]
-    pub fn mean(&self, ud: f64, w: f64) -> BitForces {
-        self.mean_of(ud, w)
-    }
-
-    /// [`BitRock::mean`] lane by lane.
+    /// lane by lane ([`Real`]).
     #[inline(always)]
     pub fn mean_of<R: Real>(&self, ud: R, w: R) -> BitForces<R> {
         let c = R::splat;
@@ -222,7 +217,7 @@ mod tests {
         // for ω >> e, Z ≈ 1 and u̇ = -a1 - a2 f + a3 ω.
         let b = law(None);
         let (ud, w) = (3e-3, 200.0);
-        let f = b.mean(ud, w).force;
+        let f = b.mean_of(ud, w).force;
         let z2 = w * w / (w * w + b.e2);
         let back = z2 * (-b.a1 - b.a2 * f) + b.a3 * w * z2.sqrt();
         assert!((back - ud).abs() < 1e-12);
@@ -231,7 +226,7 @@ mod tests {
     #[test]
     fn identity_germ_equals_mean_law_in_normal_drilling() {
         let b = law(Some([[1.0, 0.0], [0.0, 1.0]]));
-        let m = law(None).mean(3.2e-3, 10.0);
+        let m = law(None).mean_of(3.2e-3, 10.0);
         let r = b.eval(3.2e-3, 10.0);
         assert_eq!(m.force, r.force);
         assert_eq!(m.torque, r.torque);
@@ -242,7 +237,7 @@ mod tests {
         // F = -L_bᵀ G_b L_b ẋ with L_b = diag(s1, s2), A_b = diag(-f/u̇, -t/ω).
         let g = [[1.02, 0.01], [0.01, 0.97]];
         let (ud, w) = (3e-3, 9.0);
-        let m = law(None).mean(ud, w);
+        let m = law(None).mean_of(ud, w);
         let (s1, s2) = ((-m.force / ud).sqrt(), (-m.torque / w).sqrt());
         let f1 = -(g[0][0] * s1 * s1 * ud + g[0][1] * s1 * s2 * w);
         let f2 = -(g[1][0] * s1 * s2 * ud + g[1][1] * s2 * s2 * w);

@@ -337,3 +337,86 @@ impl BitSolver {
         ))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    /// the solver of the paper's law with a coupling `Δt/2 W` of the size of the 13-mode
+    /// model's (Δt = 1e-3 s), random or mean.
+    fn solver(germ: Option<[[f64; 2]; 2]>) -> BitSolver {
+        let p = Params::paper();
+        let hw = [[2.0e-7, -3.0e-8], [-3.0e-8, 4.0e-4]];
+        BitSolver::new(BitRock::new(&p.bit_rock, germ), hw, &p.integration)
+    }
+
+    /// `|r(y)|` scaled as the convergence test scales it.
+    fn scaled_residual(s: &BitSolver, y_lin: [f64; 2], y: [f64; 2]) -> f64 {
+        let f = s.law.forces(y[0], y[1]);
+        let r = residual(&s.hw, y, y_lin, f);
+        (r[0] / (SCALE[0] + y_lin[0].abs()))
+            .abs()
+            .max((r[1] / (SCALE[1] + y_lin[1].abs())).abs())
+    }
+
+    #[test]
+    fn the_solution_is_a_root_of_the_residual() {
+        // normal drilling, slow rotation, near stick and a bit turning backwards.
+        let germ = Some([[1.01, 0.004], [0.004, 0.99]]);
+        for g in [None, germ] {
+            let s = solver(g);
+            for y_lin in [[3.2e-3, 10.0], [1e-3, 1.0], [2e-3, 0.05], [5e-4, -0.2]] {
+                let f = s.law.eval(y_lin[0], y_lin[1]);
+                let out = s.solve(y_lin, y_lin, f).unwrap();
+                let r = scaled_residual(&s, y_lin, out.y);
+                assert!(r <= 1e-9, "y_lin {y_lin:?}: scaled residual {r:e}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_prepared_first_iteration_ends_where_the_full_solve_does() {
+        let s = solver(Some([[1.02, 0.01], [0.01, 0.97]]));
+        let first = FirstIteration::<f64>::of([&s]);
+        for (y_lin, guess) in [
+            ([3.2e-3, 10.0], [3.19e-3, 10.01]),
+            ([3.2e-3, 10.0], [3.2e-3, 10.0]),
+            ([1e-3, 0.05], [2e-3, 0.5]),
+        ] {
+            let at = first.at_guess(guess);
+            let it = first.iterate(&at, y_lin);
+            let a = s.conclude(y_lin, &at, &it, 0).unwrap();
+            let b = s
+                .solve(y_lin, guess, s.law.eval(guess[0], guess[1]))
+                .unwrap();
+            assert!(scaled_residual(&s, y_lin, a.y) <= 1e-9);
+            for ((x, y), scale) in a.y.iter().zip(b.y).zip(SCALE) {
+                assert!((x - y).abs() <= 1e-9 * (scale + y.abs()));
+            }
+        }
+    }
+
+    #[test]
+    fn the_newton_matrix_is_the_jacobian_of_the_residual() {
+        // N = ∂r/∂y by finite differences of r(y) = y - y_lin - Δt/2 W f(y).
+        let s = solver(Some([[1.02, 0.01], [0.01, 0.97]]));
+        let (y_lin, y) = ([3e-3, 9.0], [3.1e-3, 9.2]);
+        let n = newton_matrix(&s.hw, &s.law.eval(y[0], y[1]).jacobian);
+        let h = [1e-9, 1e-6];
+        for k in 0..2 {
+            let (mut p, mut m) = (y, y);
+            p[k] += h[k];
+            m[k] -= h[k];
+            let rp = residual(&s.hw, p, y_lin, s.law.forces(p[0], p[1]));
+            let rm = residual(&s.hw, m, y_lin, s.law.forces(m[0], m[1]));
+            for i in 0..2 {
+                let fd = (rp[i] - rm[i]) / (2.0 * h[k]);
+                assert!(
+                    (fd - n[i][k]).abs() <= 1e-5 * fd.abs().max(1e-3),
+                    "N[{i}][{k}]"
+                );
+            }
+        }
+    }
+}

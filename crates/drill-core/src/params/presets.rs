@@ -34,7 +34,7 @@ pub const NAMES: [&str; 2] = ["paper", "default"];
 pub const PYTHON_SECTIONS: [&str; 2] = ["limits", "study"];
 
 /// the engine sections of preset `name` as a JSON object, its `preset = ...` chain resolved.
-pub fn preset_value(name: &str) -> Result<Map<String, Value>> {
+pub(crate) fn preset_value(name: &str) -> Result<Map<String, Value>> {
     let text = FILES
         .iter()
         .find(|(n, _)| *n == name)

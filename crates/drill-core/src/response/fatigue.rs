@@ -15,7 +15,7 @@ pub struct Cycle {
 }
 
 /// the turning points (local extrema) of a series, first and last samples included.
-pub fn reversals(x: &[f64]) -> Vec<f64> {
+fn reversals(x: &[f64]) -> Vec<f64> {
     let mut out: Vec<f64> = Vec::new();
     for &v in x {
         match out.len() {

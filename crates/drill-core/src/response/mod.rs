@@ -9,7 +9,7 @@
 pub mod fatigue;
 pub mod metrics;
 pub mod stress;
-pub mod tracker;
+pub(crate) mod tracker;
 
 pub use metrics::Metrics;
 

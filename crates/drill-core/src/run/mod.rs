@@ -8,14 +8,14 @@
 
 pub mod batch;
 pub mod montecarlo;
-pub mod setup;
-pub mod time_loop;
+pub(crate) mod setup;
+pub(crate) mod time_loop;
 
 use std::sync::atomic::AtomicBool;
 
 pub use batch::{run_batch, BATCH};
 pub use montecarlo::{run_monte_carlo, McOptions, McOutput};
-pub use setup::{Run, Start};
+pub(crate) use setup::{Run, Start};
 
 use crate::bitrock::BitRock;
 use crate::error::Result;

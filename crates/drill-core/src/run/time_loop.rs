@@ -78,54 +78,57 @@ fn time_loop<S: Stepper, R: Pack<N>, const N: usize>(
     let mut tks: [Tracker; N] = std::array::from_fn(|l| Tracker::new(&lanes[l].run, &lanes[l].s0));
     // the first iteration of the current step, prepared during the previous one.
     let mut at_guess = first.at_guess(pack2(std::array::from_fn(|l| tks[l].y())));
-    // `None` while the realization runs.
-    let mut done: [Option<Result<Simulation>>; N] = std::array::from_fn(|_| None);
+    // the error of each realization that stopped (`None` while it runs).
+    let mut failed: [Option<DrillError>; N] = std::array::from_fn(|_| None);
     let (steps, dt) = (tks[0].steps(), run.dt);
     for step in 1..=steps {
         let t = step as f64 * dt;
         let mut y_lin = [[0.0; 2]; N];
         for l in 0..N {
-            if done[l].is_none() {
+            if failed[l].is_none() {
                 tks[l].begin();
                 lanes[l].stepper.advance(t);
                 y_lin[l] = lanes[l].stepper.y_lin();
             }
         }
-        // the next step's first iteration, off this step's chain (its guess is known).
-        let upcoming = first.at_guess(pack2(std::array::from_fn(|l| tks[l].next_guess())));
+        // the guesses of the next step are known before this step's solve.
+        let guesses = std::array::from_fn(|l| tks[l].next_guess());
         let iterate = first.iterate(&at_guess, pack2(y_lin));
         let mut running = false;
         for l in 0..N {
-            if done[l].is_some() {
+            if failed[l].is_some() {
                 continue;
             }
             let (lane, tk) = (&mut lanes[l], &mut tks[l]);
-            let ended = match lane.solver.conclude(y_lin[l], &at_guess, &iterate, l) {
-                Ok(s) => {
-                    tk.solved(&s);
-                    let q = tk.wants_q(step);
-                    lane.stepper.correct(s.forces.force, s.forces.torque, q);
-                    let st = &lane.stepper;
-                    tk.end(step, t, st.outputs(), || st.is_finite())
+            let s = match lane.solver.conclude(y_lin[l], &at_guess, &iterate, l) {
+                Ok(s) => s,
+                Err(message) => {
+                    failed[l] = Some(DrillError::NonConvergence {
+                        step,
+                        time: t,
+                        message,
+                    });
+                    continue;
                 }
-                Err(message) => Err(DrillError::NonConvergence {
-                    step,
-                    time: t,
-                    message,
-                }),
             };
-            match ended {
-                Ok(()) => running = true,
-                Err(e) => done[l] = Some(Err(e)),
+            tk.solved(&s);
+            let q = tk.wants_q(step);
+            lane.stepper.correct(s.forces.force, s.forces.torque, q);
+            let st = &lane.stepper;
+            if let Err(e) = tk.end(step, t, st.outputs(), || st.is_finite()) {
+                failed[l] = Some(e);
+                continue;
             }
+            running = true;
         }
-        at_guess = upcoming;
+        // the next step's first iteration: it does not depend on this step's solve.
+        at_guess = first.at_guess(pack2(guesses));
         if !running {
             break;
         }
         if cancelled(step, run.cancel) {
-            for d in done.iter_mut().filter(|d| d.is_none()) {
-                *d = Some(Err(DrillError::Cancelled));
+            for f in failed.iter_mut().filter(|f| f.is_none()) {
+                *f = Some(DrillError::Cancelled);
             }
             break;
         }
@@ -134,8 +137,10 @@ fn time_loop<S: Stepper, R: Pack<N>, const N: usize>(
     let wall = run.clock.elapsed().as_secs_f64() / N as f64;
     let mut tks = tks.map(Some);
     std::array::from_fn(|l| {
-        done[l]
-            .take()
-            .unwrap_or_else(|| tks[l].take().expect("one finish per lane").finish(wall))
+        let tk = tks[l].take().expect("one finish per lane");
+        match failed[l].take() {
+            Some(e) => Err(e),
+            None => tk.finish(wall),
+        }
     })
 }

@@ -48,7 +48,7 @@ pub fn sample_germ<R: Rng + ?Sized>(p: usize, delta: f64, rng: &mut R) -> Result
 }
 
 /// rejects a dispersion outside `0 <= δ < sqrt((p+1)/(p+5))`.
-pub fn check_dispersion(p: usize, delta: f64) -> Result<()> {
+fn check_dispersion(p: usize, delta: f64) -> Result<()> {
     if p == 0 {
         return Err(DrillError::invalid("dim", "must be >= 1"));
     }
