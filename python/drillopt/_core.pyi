@@ -37,7 +37,7 @@ __all__ = [
 __version__: str
 
 def default_parameters() -> str:
-    """The engine parameters of the paper preset (Appendix D, 4 + 7 + 2 modes) as a JSON object."""
+    """The engine parameters of the paper preset (Appendix D, 4 + 7 + 2 modes), a JSON object."""
 
 def kernel() -> str:
     """The kernel that a run started now uses: "avx2" or "portable".
