@@ -1,37 +1,15 @@
-//! the kernels (`kernels`): the process-wide choice, and the portable scalar reference
-//! against the detected kernel. only the first test reads or sets the process-wide choice;
-//! the others name their kernel, so that the tests of this file may run at the same time.
+//! the kernels (`kernels`): the portable scalar reference against the detected kernel. each
+//! test names its kernel (the process-wide choice is tested in `kernel_choice.rs`, alone in
+//! its process).
 
 mod common;
 
 use common::{mc_with, paper, short, strip};
-use drill_core::kernels::{self, Choice, Kernel, ENV};
+use drill_core::kernels::Kernel;
 use drill_core::modal::DynamicModel;
 use drill_core::run::{run_with, RunOptions};
 use drill_core::uncertainty::draw_germs;
-use drill_core::{DrillError, McOptions, Record};
-
-#[test]
-fn the_choice_follows_the_environment_until_forced() {
-    std::env::set_var(ENV, "portable");
-    assert_eq!(kernels::active().unwrap(), Kernel::Portable);
-    std::env::set_var(ENV, "fastest");
-    match kernels::active() {
-        Err(DrillError::InvalidParameter { field, .. }) => assert_eq!(field, ENV),
-        other => panic!("{other:?}"),
-    }
-    std::env::set_var(ENV, "auto");
-    assert_eq!(kernels::active().unwrap(), Kernel::detect());
-    std::env::remove_var(ENV);
-    assert_eq!(kernels::active().unwrap(), Kernel::detect());
-    kernels::force(Choice::Portable);
-    std::env::set_var(ENV, "auto");
-    assert_eq!(kernels::active().unwrap(), Kernel::Portable);
-    kernels::force(Choice::Auto);
-    std::env::set_var(ENV, "portable");
-    assert_eq!(kernels::active().unwrap(), Kernel::detect());
-    std::env::remove_var(ENV);
-}
+use drill_core::{McOptions, Record};
 
 fn options(kernel: Kernel) -> RunOptions {
     RunOptions {
