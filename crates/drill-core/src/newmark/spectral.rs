@@ -316,11 +316,15 @@ impl Stepper for SpectralStepper {
         // the displacement forms only when the next step is observed.
         self.t = t;
         self.next += 1;
-        self.next_phase += 1;
-        if self.next_phase == self.schedule.every {
-            self.next_phase = 0;
+        let sc = &self.schedule;
+        let in_window = self.next >= sc.first && self.next <= sc.last;
+        if sc.history {
+            self.next_phase += 1;
+            if self.next_phase == sc.every {
+                self.next_phase = 0;
+            }
         }
-        self.observe_next = self.schedule.observed(self.next, self.next_phase);
+        self.observe_next = in_window || (sc.history && self.next_phase == 0);
         if self.observe_next {
             self.advance_blocks::<ROWS>(t);
         } else {

@@ -95,36 +95,49 @@ pub fn run_with(
             let s0 = Start::new(model, &sys, &law);
             if options.form == StepForm::Auto {
                 if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
-                    return alone(kernel, run, stepper, solver, s0);
+                    return alone(
+                        kernel,
+                        Lane {
+                            run,
+                            stepper,
+                            solver,
+                            s0,
+                        },
+                    );
                 }
             }
             let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(kernel, run, stepper, solver, s0)
+            alone(
+                kernel,
+                Lane {
+                    run,
+                    stepper,
+                    solver,
+                    s0,
+                },
+            )
         }
         Structure::Full { .. } => {
             let sys = tri_system(model, germs, dt)?;
             let solver = bit_solver(params, model, &sys, law);
             let s0 = Start::new(model, &sys, &law);
             let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(kernel, run, stepper, solver, s0)
+            alone(
+                kernel,
+                Lane {
+                    run,
+                    stepper,
+                    solver,
+                    s0,
+                },
+            )
         }
     }
 }
 
-/// the time loop of one realization (a batch of one).
-fn alone<S: Stepper>(
-    kernel: Kernel,
-    run: Run,
-    stepper: S,
-    solver: crate::bitrock::BitSolver,
-    s0: Start,
-) -> Result<Simulation> {
-    let mut lanes = [Lane {
-        run,
-        stepper,
-        solver,
-        s0,
-    }];
+/// the time loop of one realization: a batch of one lane.
+fn alone<S: Stepper>(kernel: Kernel, lane: Lane<S>) -> Result<Simulation> {
+    let mut lanes = [lane];
     let [result] = kernels::dispatch(kernel, TimeLoop::<S, f64, 1>::new(&mut lanes));
     result
 }
