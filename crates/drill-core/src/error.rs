@@ -31,6 +31,7 @@ pub enum DrillError {
 }
 
 impl DrillError {
+    /// an [`DrillError::InvalidParameter`] of `field`.
     pub(crate) fn invalid(field: &str, message: impl Into<String>) -> Self {
         DrillError::InvalidParameter {
             field: field.to_string(),

@@ -1,9 +1,8 @@
-//! the bit-rock interaction law: Eq. 18 with `Z(ω) = ω / sqrt(ω² + e²)` and its random
-//! version, Eq. 31-35 (SPEC 4).
+//! the bit-rock interaction law: Eq. 17-18 with `Z(ω) = ω / sqrt(ω² + e²)` and its random
+//! version, Eq. 31-35 (SPEC 4), written once over [`Real`] (one realization or a batch).
 
+use crate::kernels::lanes::Real;
 use crate::params::BitRockParams;
-
-use crate::lanes::Real;
 
 /// axial force `f` (N) and torque `t` (N m) on the bit with their jacobian
 /// `∂(f, t) / ∂(u̇, ω)` (of one realization, or of a batch lane by lane: [`Real`]).
@@ -13,6 +12,18 @@ pub struct BitForces<R = f64> {
     pub torque: R,
     /// `[[∂f/∂u̇, ∂f/∂ω], [∂t/∂u̇, ∂t/∂ω]]`.
     pub jacobian: [[R; 2]; 2],
+}
+
+impl BitForces {
+    /// the force and torque `f` without their jacobian (NaN: not evaluated).
+    #[inline(always)]
+    pub fn without_jacobian(f: [f64; 2]) -> Self {
+        Self {
+            force: f[0],
+            torque: f[1],
+            jacobian: [[f64::NAN; 2]; 2],
+        }
+    }
 }
 
 /// floors of the random law's `A_b` (SPEC 4): `u̇` (m/s) and `ω` (rad/s).
@@ -52,12 +63,7 @@ impl BitRock {
     /// `f = -u̇ / (a_2 Z²) + a_3 ω / (a_2 Z) - a_1 / a_2`,
     /// `t = -u̇ a_4 Z² / ω - a_5 Z`, with `1/Z² = 1 + e²/ω²`, `ω/Z = sqrt(ω² + e²)` and
     /// `Z²/ω = ω / (ω² + e²)`.
-    #[inline(always)]
-    pub fn mean(&self, ud: f64, w: f64) -> BitForces {
-        self.mean_of(ud, w)
-    }
-
-    /// [`BitRock::mean`] lane by lane.
+    /// lane by lane ([`Real`]).
     #[inline(always)]
     pub fn mean_of<R: Real>(&self, ud: R, w: R) -> BitForces<R> {
         let c = R::splat;
@@ -211,7 +217,7 @@ mod tests {
         // for ω >> e, Z ≈ 1 and u̇ = -a1 - a2 f + a3 ω.
         let b = law(None);
         let (ud, w) = (3e-3, 200.0);
-        let f = b.mean(ud, w).force;
+        let f = b.mean_of(ud, w).force;
         let z2 = w * w / (w * w + b.e2);
         let back = z2 * (-b.a1 - b.a2 * f) + b.a3 * w * z2.sqrt();
         assert!((back - ud).abs() < 1e-12);
@@ -220,7 +226,7 @@ mod tests {
     #[test]
     fn identity_germ_equals_mean_law_in_normal_drilling() {
         let b = law(Some([[1.0, 0.0], [0.0, 1.0]]));
-        let m = law(None).mean(3.2e-3, 10.0);
+        let m = law(None).mean_of(3.2e-3, 10.0);
         let r = b.eval(3.2e-3, 10.0);
         assert_eq!(m.force, r.force);
         assert_eq!(m.torque, r.torque);
@@ -231,7 +237,7 @@ mod tests {
         // F = -L_bᵀ G_b L_b ẋ with L_b = diag(s1, s2), A_b = diag(-f/u̇, -t/ω).
         let g = [[1.02, 0.01], [0.01, 0.97]];
         let (ud, w) = (3e-3, 9.0);
-        let m = law(None).mean(ud, w);
+        let m = law(None).mean_of(ud, w);
         let (s1, s2) = ((-m.force / ud).sqrt(), (-m.torque / w).sqrt());
         let f1 = -(g[0][0] * s1 * s1 * ud + g[0][1] * s1 * s2 * w);
         let f2 = -(g[1][0] * s1 * s2 * ud + g[1][1] * s2 * s2 * w);
