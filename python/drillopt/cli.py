@@ -358,8 +358,10 @@ def _cmd_mc(args: argparse.Namespace) -> int:
             "samples": int(result.samples),
             "seed": int(result.seed),
             "metrics": dict(result.metrics),
-            "summary": result.summary,
+            "summary": _stable_summary(result.summary),
         }
+        if max_samples:
+            out["decision"] = _decision(result.summary)
         print(_dump_json(out))
     else:
         print(
@@ -369,6 +371,34 @@ def _cmd_mc(args: argparse.Namespace) -> int:
         print(_summary_text(result.summary))
         print(_mc_table(result))
     return 0
+
+
+def _stable_summary(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The summary as ``mc --json`` has always printed it (a stable format): the sample
+    counts, J and each quantile's ``level, value, low, high``."""
+    keys = ("level", "value", "low", "high")
+    return {
+        "samples": summary["samples"],
+        "failed": summary["failed"],
+        "risk": summary["risk"],
+        "confidence": summary["confidence"],
+        "J": dict(summary["J"]),
+        "quantiles": {c: {k: q[k] for k in keys} for c, q in summary["quantiles"].items()},
+    }
+
+
+def _decision(summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The robust decision of a point judged against the configured limits (``--max-samples``):
+    ``feasible`` (true, false or "undecided") and each constraint's status and limit."""
+    from drillopt.study.results import status_json
+
+    return {
+        "feasible": status_json(summary["feasible"]),
+        "constraints": {
+            c: {"limit": q["limit"], "status": status_json(q["status"])}
+            for c, q in summary["quantiles"].items()
+        },
+    }
 
 
 def _summary_text(summary: Mapping[str, Any]) -> str:

@@ -60,11 +60,11 @@ class Constraint:
     equation: str  #: the paper's equation of the chance constraint
 
 
-#: The three constraints of Eq. 48-49, in the order of the paper's Section 4.2.
+#: The three constraints of Eq. 48-49 (in the order the summaries have always listed them).
 CONSTRAINTS: tuple[Constraint, ...] = (
+    Constraint("stick_slip_factor", "stick_slip_max", "1", "stick-slip factor", "ss", "Eq. 47"),
     Constraint("von_mises_max", "stress_max", "MPa", "max von Mises stress", "sigma", "Eq. 40"),
     Constraint("fatigue_damage", "damage_max", "1", "fatigue damage", "d", "Eq. 43"),
-    Constraint("stick_slip_factor", "stick_slip_max", "1", "stick-slip factor", "ss", "Eq. 47"),
 )
 #: The constrained metrics, in the order of :data:`CONSTRAINTS`.
 CONSTRAINT_NAMES: tuple[str, ...] = tuple(c.metric for c in CONSTRAINTS)

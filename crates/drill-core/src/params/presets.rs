@@ -5,7 +5,7 @@
 //!
 //! a preset file follows the rule of a user file: `preset = "name"` starts from that preset
 //! and the file's keys replace its values. the engine ignores the Python-only sections
-//! `[limits]` and `[study]`.
+//! `[limits]`, `[study]` and `[envelope]`.
 
 use std::sync::OnceLock;
 
@@ -31,7 +31,7 @@ const FILES: [(&str, &str); 2] = [
 pub const NAMES: [&str; 2] = ["paper", "default"];
 
 /// the sections of a parameter file that only the Python package reads.
-pub const PYTHON_SECTIONS: [&str; 2] = ["limits", "study"];
+pub const PYTHON_SECTIONS: [&str; 3] = ["limits", "study", "envelope"];
 
 /// the engine sections of preset `name` as a JSON object, its `preset = ...` chain resolved.
 pub(crate) fn preset_value(name: &str) -> Result<Map<String, Value>> {
