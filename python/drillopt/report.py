@@ -339,13 +339,12 @@ def _figures(ds, summary: dict[str, Any], out: Path) -> dict[str, Path]:
         return {k: fig_dir / names[k] for k in wanted if (fig_dir / names[k]).exists()}
     from drillopt.plot import fidelity
 
-    figs = study_plots.plot_study(ds, fig_dir)
-    extra = {"rom_error": fidelity.plot_rom_error(ds)}
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    jobs = study_plots.figure_jobs(ds)
+    jobs["rom_error"] = lambda: fidelity.plot_rom_error(ds)
     if robust and summary.get("certificate"):
-        extra["certificate"] = fidelity.plot_certificate(ds)
-    for key, fig in extra.items():
-        figs[key] = fig_dir / CERTIFICATE_FIGURES[key]
-        fig.savefig(figs[key], dpi=110)
+        jobs["certificate"] = lambda: fidelity.plot_certificate(ds)
+    figs = study_plots.render(jobs, {k: fig_dir / names[k] for k in jobs})
     stamp.write_text(json.dumps(mark))
     return figs
 

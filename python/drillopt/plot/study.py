@@ -410,34 +410,81 @@ def feasibility(source: Any, *, robust: bool = False, ax: Axes | None = None) ->
     return _map_plot(ds, np.asarray(ds[status].values), _optimum(ds, opt), title, ax)
 
 
-def plot_study(source: Any, out_dir: str | os.PathLike[str]) -> dict[str, Path]:
+def figure_jobs(ds) -> dict[str, Any]:
+    """``{key: callable}``: each figure of :data:`FIGURES` that the dataset has, as a function
+    that draws it (the robust ones only with a robust part)."""
+    ss, dmg, vm = "stick_slip_factor", "fatigue_damage", "von_mises_max"
+    jobs: dict[str, Any] = {
+        "fig07": lambda: objective(ds),
+        "fig08": lambda: constraint(ds, ss),
+        "fig09": lambda: constraint(ds, dmg),
+        "stress_det": lambda: constraint(ds, vm),
+        "fig10": lambda: feasibility(ds),
+    }
+    if "J_robust" in ds:
+        jobs.update(
+            fig13=lambda: objective(ds, robust=True),
+            fig14=lambda: constraint(ds, ss, robust=True),
+            fig15=lambda: constraint(ds, dmg, robust=True),
+            stress_robust=lambda: constraint(ds, vm, robust=True),
+            fig16=lambda: feasibility(ds, robust=True),
+            convergence=lambda: convergence(ds),
+        )
+    return jobs
+
+
+#: Resolution of the saved figures (dots per inch).
+DPI = 110
+
+_JOBS: dict[str, Any] = {}
+
+
+def _render(item: tuple[str, str]) -> str | None:
+    key, path = item
+    fig = _JOBS[key]()
+    if fig is None:
+        return None
+    fig.savefig(path, dpi=DPI)
+    return path
+
+
+def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = None):
+    """Draw and save ``jobs`` (``{key: callable returning a Figure or None}``) to ``paths``;
+    with several cores, in forked worker processes (the figures are independent). Returns
+    ``{key: path}`` of the figures written."""
+    global _JOBS
+    items = [(k, str(paths[k])) for k in jobs]
+    if workers is None:
+        workers = min(len(items), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                      else (os.cpu_count() or 1))  # fmt: skip
+    _JOBS = jobs
+    try:
+        if workers > 1 and len(items) > 2:
+            import multiprocessing as mp
+
+            try:
+                ctx = mp.get_context("fork")
+            except ValueError:  # pragma: no cover - no fork on this platform
+                ctx = None
+            if ctx is not None:
+                with ctx.Pool(workers) as pool:
+                    done = pool.map(_render, items, chunksize=1)
+                return {k: Path(p) for (k, _), p in zip(items, done, strict=True) if p}
+        return {k: Path(p) for k, p in ((k, _render((k, p))) for k, p in items) if p}
+    finally:
+        _JOBS = {}
+
+
+def plot_study(
+    source: Any, out_dir: str | os.PathLike[str], workers: int | None = None
+) -> dict[str, Path]:
     """Write the study figures to ``out_dir``; returns ``{key: path}`` (see :data:`FIGURES`).
 
-    The robust figures are written only if the study has a robust part.
+    The robust figures are written only if the study has a robust part; with several cores the
+    figures are drawn in parallel (``workers`` processes, default: the cores).
     """
     ds = as_dataset(source)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    ss, dmg, vm = "stick_slip_factor", "fatigue_damage", "von_mises_max"
-    figures: dict[str, Figure | None] = {
-        "fig07": objective(ds),
-        "fig08": constraint(ds, ss),
-        "fig09": constraint(ds, dmg),
-        "stress_det": constraint(ds, vm),
-        "fig10": feasibility(ds),
-    }
-    if "J_robust" in ds:
-        figures.update(
-            fig13=objective(ds, robust=True),
-            fig14=constraint(ds, ss, robust=True),
-            fig15=constraint(ds, dmg, robust=True),
-            stress_robust=constraint(ds, vm, robust=True),
-            fig16=feasibility(ds, robust=True),
-            convergence=convergence(ds),
-        )
-    paths: dict[str, Path] = {}
-    for key, fig in figures.items():
-        if fig is not None:
-            paths[key] = out / FIGURES[key]
-            fig.savefig(paths[key], dpi=120 if key == "convergence" else 130)
-    return paths
+    jobs = figure_jobs(ds)
+    return render(jobs, {k: out / FIGURES[k] for k in jobs}, workers)
