@@ -78,7 +78,7 @@ ARCHITECTURE_VALUES = {
         "refine": 0,
         "common_random_numbers": True,
         "deterministic_model": "reduced",
-        "escalate": False,
+        "escalate": "none",
         "max_samples": 0,
     },
     "envelope": {
@@ -92,7 +92,7 @@ ARCHITECTURE_VALUES = {
 #: What the default preset changes (docs/verification.md, SPEC section 6).
 DEFAULT_OVERRIDES = {
     "model": {"basis": "clamped-top", "axial_modes": 6, "torsional_modes": 12},
-    "study": {"deterministic_model": "full", "escalate": True, "max_samples": 800},
+    "study": {"deterministic_model": "full", "escalate": "all", "max_samples": 800},
 }
 
 
@@ -409,7 +409,7 @@ def test_engine_validation_names_field(core):
         ({"string.elements": 2**64}, "string.elements: must be an integer < 2^64"),
         ({"integration.time_step": math.nan}, "integration.time_step: must be a finite number"),
         ({"study.deterministic_model": "half"}, "study.deterministic_model"),
-        ({"study.escalate": 1}, "study.escalate: expected a boolean"),
+        ({"study.escalate": True}, "study.escalate: expected one of"),
         ({"model.modes": 3}, "unknown key 'model.modes'"),
         ({"modle.kind": "full"}, "modle"),
     ],

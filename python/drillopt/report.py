@@ -236,9 +236,9 @@ def _config_section(cfg: Config, summary: dict[str, Any]) -> list[str]:
         f"| deterministic problem | decided by the {st.deterministic_model} model |",
         "| robust problem | "
         + (
-            "screened by the reduced model, decisive points decided by a converged model "
-            "(`study.escalate`)"
-            if st.escalate
+            f"screened by the reduced model, decisive points decided by a converged model "
+            f'(`study.escalate = "{st.escalate}"`)'
+            if st.escalate != "none"
             else "decided by the screening model everywhere (the paper's numerics)"
         )
         + " |",

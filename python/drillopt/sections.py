@@ -46,6 +46,7 @@ __all__ = [
 ]
 
 ModelKind = Literal["reduced", "full"]
+Escalation = Literal["none", "optimum", "all"]
 Basis = Literal["free-free", "clamped-top"]
 CycleCount = Literal["crossings", "revolutions", "rainflow"]
 
@@ -480,8 +481,11 @@ class StudyConfig(Section):
         The same realizations at every design point.
     deterministic_model : {"reduced", "full"}
         The model that decides the deterministic problem.
-    escalate : bool
-        Decide the decisive robust points with a model whose quantiles are converged there.
+    escalate : {"none", "optimum", "all"}
+        Which robust points a converged model decides (docs/study.md): ``"all"`` the points
+        whose screening decision is not final (undecided or within the reduced model's error
+        of a limit), ``"optimum"`` those of them that could still be the optimum, ``"none"``
+        none (the paper's numerics).
     max_samples : int
         Adaptive sampling of undecided points up to this many realizations; 0 turns it off,
         otherwise it must be >= ``samples``.
@@ -496,7 +500,7 @@ class StudyConfig(Section):
     refine: int = _unit("-")
     common_random_numbers: bool = _unit("-")
     deterministic_model: ModelKind = _unit("-")
-    escalate: bool = _unit("-")
+    escalate: Escalation = _unit("-")
     max_samples: int = _unit("-")
 
     def _check(self) -> None:

@@ -50,13 +50,37 @@ def test_decisions_certificates_and_optima(tmp_path, fake_engine, tight):
     cert = {(c["rpm"], c["wob"]): c for c in s["certificate"]}
     assert cert[(120.0, 110.0)]["agree"] is False
     assert cert[(120.0, 110.0)]["structural"]["negligible"] is True
-    # 100/110 is near its limit by the reduced model's error but cannot be the optimum: it
-    # keeps its screening decision, and says why
+    # 100/110 is near its limit by the reduced model's error: with escalate = "all" (the
+    # default preset) the full-order model decides it too
+    low = _point(s, 100.0, 110.0)
+    assert low["screening"]["final"] is False and low["screening"]["reason"] == "near a limit"
+    assert low["escalated"] is True and low["model"] == "full" and (100.0, 110.0) in cert
+    assert res.optimum_robust.rpm == 120.0
+
+
+def test_escalating_only_optimum_candidates(tmp_path, fake_engine, tight):
+    """escalate = "optimum": a non-final point that cannot be the optimum keeps its screening
+    decision and says why; the optimum is the same."""
+    run_study(tight.replace(**{"study.escalate": "optimum"}), tmp_path / "s", progress=False)
+    s = _summary(tmp_path / "s")
     low = _point(s, 100.0, 110.0)
     assert low["escalated"] is False and low["model"] == "reduced"
     assert low["screening"]["final"] is False and low["screening"]["reason"] == "near a limit"
-    assert (100.0, 110.0) not in cert
-    assert res.optimum_robust.rpm == 120.0
+    assert (100.0, 110.0) not in {(c["rpm"], c["wob"]) for c in s["certificate"]}
+    assert (s["robust"]["rpm"], s["robust"]["wob"]) == (120.0, 110.0)
+
+
+def test_paper_preset_decides_with_its_own_model(tmp_path, fake_engine, tight):
+    cfg = tight.replace(**{"study.escalate": "none", "study.deterministic_model": "reduced",
+                           "study.max_samples": 0})  # fmt: skip
+    run_study(cfg, tmp_path / "s", progress=False)
+    s = _summary(tmp_path / "s")
+    assert s["certificate"] == [] and all(p["model"] == "reduced" for p in s["points"])
+    assert all(p["samples"] == 40 for p in s["points"])
+    # the reduced model's deterministic damage bias (+60 %) makes 120/110 infeasible
+    top = _point(s, 120.0, 110.0)
+    assert top["feasible_deterministic"] is False
+    assert top["feasible_deterministic_by_model"] == {"full": True, "reduced": False}
 
 
 def test_samples_grow_bit_for_bit_and_cost_less(tmp_path, make_engine, tight):

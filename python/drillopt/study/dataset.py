@@ -144,7 +144,7 @@ def build_dataset(result: Any):
         "common_random_numbers": int(result.config.study.common_random_numbers),
         "deterministic_only": int(result.deterministic_only),
         "deterministic_model": str(result.config.study.deterministic_model),
-        "escalate": int(result.config.study.escalate),
+        "escalate": str(result.config.study.escalate),
     }
     robust = any(p.decision is not None and p.decision.summary is not None for p in pts)
     if robust:

@@ -12,9 +12,10 @@ The rule (docs/verification.md, "Three certificates"):
    undecided;
 2. a screening decision is **final** when each constraint's quantile interval clears its limit
    by more than the reduced model's error there (:func:`fidelity.screening_verdict`);
-3. with ``study.escalate``, a point that is not final and could still be the optimum (its
-   screened ``J`` upper bound reaches the ``J`` lower bound of the best point decided feasible)
-   is **escalated**, the highest ``J`` first, one at a time: the structural dispersions are
+3. with ``study.escalate = "all"``, every point that is not final (with ``"optimum"``: every
+   such point that could still be the optimum, its screened ``J`` upper bound reaching the
+   ``J`` lower bound of the best point decided feasible) is **escalated**, the highest ``J``
+   first, one at a time: the structural dispersions are
    probed there (the same model with the bit-rock law only, the same germs ``G_b``); if they are
    negligible the point is decided by the full-order model with the random bit-rock law, else
    by the basis-doubling ladder's first order that agrees with the next one; the deciding model
@@ -86,11 +87,13 @@ class Decider:
         available: Callable[[tuple[float, float], str], int],
         take: Callable[[tuple[float, float], str, int], tuple[Mapping, Any]],
         errors: Callable[[tuple[float, float]], Mapping[str, float]],
-        escalate: bool,
+        escalate: str,
     ):
         st = config.study
         self.limits = config.limits
         self.sizes = sample_schedule(int(st.samples), int(st.max_samples))
+        if escalate not in ("none", "optimum", "all"):
+            raise ValueError(f"escalate: one of 'none', 'optimum', 'all', got {escalate!r}")
         self.escalate = escalate
         self.ladder_tags = ladder(config)
         self._available = available
@@ -125,7 +128,8 @@ class Decider:
     def decide(self, keys: list[tuple[float, float]], strategy: Strategy | None = None):
         """``(decisions, requests)``: each point's current decision, and the realizations
         still needed (empty when every decision is complete). ``strategy(decisions, keys)``
-        names the next point to escalate, or None (default: :meth:`optimum_candidate`)."""
+        names the next point to escalate, or None (default: :meth:`unsettled` with
+        ``escalate = "all"``, :meth:`optimum_candidate` with ``"optimum"``)."""
         dec: dict[Any, PointDecision] = {k: PointDecision() for k in keys}
         requests: list[Request] = []
         # 1. screening at the first size, everywhere
@@ -146,9 +150,10 @@ class Decider:
             pending = [r for k in escalated for r in self._escalation(k, dec[k])]
             if pending:
                 return dec, pending
-            if not self.escalate:
+            if self.escalate == "none":
                 break
-            k = (strategy or self.optimum_candidate)(dec, keys)
+            default = self.unsettled if self.escalate == "all" else self.optimum_candidate
+            k = (strategy or default)(dec, keys)
             if k is None:
                 break
             dec[k].escalated = True
@@ -168,8 +173,17 @@ class Decider:
         return dec, requests
 
     @staticmethod
+    def unsettled(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
+        """The study's default strategy: the point with the highest screened J among those
+        whose screening decision is not final, or None."""
+        candidates = [k for k in keys if not dec[k].final and not dec[k].escalated]
+        if not candidates:
+            return None
+        return max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
+
+    @staticmethod
     def optimum_candidate(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
-        """The study's strategy: the point with the highest screened J among those that are
+        """The cheaper strategy: the point with the highest screened J among those that are
         not final and could still be the optimum (J upper bound >= the J lower bound of the
         best point decided feasible so far), or None."""
         best = Decider._best_final_j_low(dec)

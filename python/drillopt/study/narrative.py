@@ -92,9 +92,9 @@ def _certificate_paragraph(summary: dict[str, Any]) -> list[str]:
     pts = summary["points"]
     near = [p for p in pts if p.get("screening") and not p["screening"]["final"]
             and not p.get("escalated")]  # fmt: skip
-    if not summary.get("escalate"):
+    if summary.get("escalate", "none") == "none":
         return [
-            "**2. Statistical certificate.** Escalation is off (`study.escalate = false`, the "
+            '**2. Statistical certificate.** Escalation is off (`study.escalate = "none"`, the '
             "paper's numerics): every robust decision is the screening model's. "
             + (
                 f"{len(near)} points are within the reduced model's error of a limit: "
@@ -114,7 +114,12 @@ def _certificate_paragraph(summary: dict[str, Any]) -> list[str]:
     lines = [
         f"**2. Statistical certificate.** {len(cert)} points were decided by a converged model "
         "because their screening decision was not final (an interval straddling a limit, or "
-        "within the reduced model's error of one) and they could still be the optimum. "
+        "within the reduced model's error of one)"
+        + (
+            " and they could still be the optimum. "
+            if summary.get("escalate") == "optimum"
+            else ". "
+        )  # fmt: skip
         + "At each, the structural dispersions were measured: the screening model with the "
         "random bit-rock law only (the same germs G_b) against the one with every dispersion. "
     ]

@@ -328,7 +328,7 @@ class StudyResult:
             "seed": self.seed,
             "samples": self.samples,
             "max_samples": int(st.max_samples),
-            "escalate": bool(st.escalate),
+            "escalate": str(st.escalate),
             "deterministic_model": st.deterministic_model,
             "deterministic_only": self.deterministic_only,
             "risk": lim.risk,

@@ -72,7 +72,7 @@ class _Runner:
             available=self._available,
             take=self._take,
             errors=self._errors,
-            escalate=bool(st.escalate),
+            escalate=str(st.escalate),
         )
 
     # -- models and data -------------------------------------------------------------------
