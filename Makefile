@@ -36,7 +36,7 @@ fmt:
 
 bench:
 	cargo bench -p drill-core
-	$(PYTHON) benches/study.py
+	$(PYTHON) benches/study.py study --quiet
 
 clean:
 	cargo clean

@@ -1,97 +1,121 @@
-"""Benchmark of the whole default study (5 x 5 grid, deterministic + robust problems).
+"""Benchmark of whole runs: the default study, the default envelope, reopening a finished study.
 
-    python benches/study.py                       # 100 realizations per point, all threads
-    python benches/study.py --samples 20 --baseline   # and the same with --threads 1
-    python benches/study.py --preset paper --out /tmp/bench-study
+    python benches/study.py study                  # drillopt optimize, default preset, fresh store
+    python benches/study.py study --baseline       # and the same with --threads 1 (same run)
+    python benches/study.py envelope [--baseline]  # drillopt envelope, 21 x 21, fresh store
+    python benches/study.py reopen DIR             # a finished study: process start to exit
 
-Reports wall time, time per design point and per realization, and the peak resident set size
-of this process (``resource.getrusage``: ru_maxrss, KiB on Linux). Each run writes into its own
-fresh directory (a temporary one unless ``--out`` is given), so nothing is resumed.
+``study`` and ``envelope`` print the wall time, where it went (the stages of summary.json /
+envelope.json ``timings_s``) and the peak resident set size of the run (``ru_maxrss`` of a
+child process, so that runs do not add up). ``reopen`` times ``drillopt optimize --out DIR``
+on a finished study (nothing to compute; median of repeats, counted from the process start)
+and the figures alone (``drillopt report DIR`` after deleting them). Every store is fresh (a
+temporary directory unless ``--out`` is given), so nothing is resumed.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
+import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-HERE = Path(__file__).resolve().parent
-if (HERE.parent / "python" / "drillopt").is_dir() and "drillopt" not in sys.modules:
-    sys.path.insert(0, str(HERE.parent / "python"))  # run from a source checkout
 
-from drillopt.config import Config  # noqa: E402
-from drillopt.study import format_summary, run_study  # noqa: E402
+def _drillopt(*args: str) -> list[str]:
+    return [sys.executable, "-m", "drillopt", *args]
 
 
-def _peak_rss_mib() -> float:
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return rss / (1024.0 * 1024.0) if sys.platform == "darwin" else rss / 1024.0
-
-
-def _run(cfg: Config, out: Path, samples: int, threads: int | None, progress: bool) -> dict:
+def _timed(cmd: list[str], quiet: bool = True) -> tuple[float, float]:
+    """(wall seconds, peak RSS MiB) of one child process."""
     t0 = time.perf_counter()
-    res = run_study(cfg, out, samples=samples, threads=threads, progress=progress)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    out = subprocess.DEVNULL if quiet else None
+    subprocess.run(cmd, check=True, stdout=out, stderr=out)
     wall = time.perf_counter() - t0
-    n = len(res.points)
-    return {
-        "threads": "all" if threads is None else str(threads),
-        "points": n,
-        "samples": samples,
-        "wall_s": wall,
-        "per_point_s": wall / n,
-        "per_realization_ms": 1e3 * wall / (n * (samples + 1)),
-        "peak_rss_mib": _peak_rss_mib(),
-        "result": res,
-    }
+    rss = max(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, before) / 1024.0
+    return wall, rss
+
+
+def _stages(path: Path) -> dict[str, float]:
+    return json.loads(path.read_text()).get("timings_s", {})
+
+
+def _run(kind: str, out: Path, threads: int | None, quiet: bool) -> dict:
+    args = [kind, "--out", str(out)]
+    if threads is not None:
+        args += ["--threads", str(threads)]
+    wall, rss = _timed(_drillopt(*args), quiet)
+    name = "summary.json" if kind == "optimize" else "envelope.json"
+    return {"threads": threads or "all", "wall": wall, "rss": rss, "stages": _stages(out / name)}
+
+
+def _print_runs(title: str, runs: list[dict]) -> None:
+    print(title)
+    keys = [k for k in ("deterministic", "screening", "escalation", "outputs")
+            if any(k in r["stages"] for r in runs)]  # fmt: skip
+    head = f"{'threads':>7} {'wall [s]':>9} " + " ".join(f"{k:>13}" for k in keys) + " peak RSS"
+    print(head)
+    print("-" * len(head))
+    for r in runs:
+        cells = " ".join(f"{r['stages'].get(k, 0.0):>13.1f}" for k in keys)
+        print(f"{r['threads']:>7} {r['wall']:>9.1f} {cells} {r['rss']:>6.0f} MiB")
+    if len(runs) == 2:
+        print(f"speed-up with all threads: {runs[1]['wall'] / runs[0]['wall']:.2f}x")
+
+
+def bench_run(kind: str, args) -> int:
+    parent = args.out or Path(tempfile.mkdtemp(prefix="drillopt-bench-"))
+    parent.mkdir(parents=True, exist_ok=True)
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    runs = [_run(kind, parent / f"{kind}-{stamp}-all", args.threads, args.quiet)]
+    if args.baseline:
+        runs.append(_run(kind, parent / f"{kind}-{stamp}-1", 1, args.quiet))
+    _print_runs(f"drillopt {kind}, default preset, {os.cpu_count()} cpus, stores in {parent}", runs)
+    return 0
+
+
+def bench_reopen(args) -> int:
+    d = Path(args.dir)
+    if not (d / "summary.json").exists():
+        raise SystemExit(f"{d}: not a finished study (run drillopt optimize --out {d} first)")
+    _timed(_drillopt("optimize", "--out", str(d)))  # warm the file cache, finish anything left
+    walls = [_timed(_drillopt("optimize", "--out", str(d)))[0] for _ in range(args.repeat)]
+    figs = []
+    for _ in range(args.repeat):
+        shutil.rmtree(d / "figures", ignore_errors=True)
+        (d / "report.md").unlink(missing_ok=True)
+        figs.append(_timed(_drillopt("report", str(d)))[0])
+    print(f"reopen {d} (median of {args.repeat}, from the process start):")
+    print(f"  drillopt optimize, nothing to compute: {statistics.median(walls):.2f} s "
+          f"(runs: {', '.join(f'{w:.2f}' for w in walls)})")  # fmt: skip
+    print(f"  drillopt report, every figure redrawn: {statistics.median(figs):.2f} s "
+          f"(runs: {', '.join(f'{w:.2f}' for w in figs)})")  # fmt: skip
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--samples", type=int, default=100, help="realizations per point (100)")
-    ap.add_argument("--out", type=Path, help="parent directory of the study stores (temp)")
-    ap.add_argument("--preset", default="default", help="config preset (default)")
-    ap.add_argument("--threads", type=int, help="threads of the main run (default: all)")
-    ap.add_argument("--baseline", action="store_true", help="also run with --threads 1")
-    ap.add_argument("--quiet", action="store_true", help="no progress bars, no summary table")
+    sub = ap.add_subparsers(dest="what", required=True)
+    for kind in ("study", "envelope"):
+        p = sub.add_parser(kind)
+        p.add_argument("--out", type=Path, help="parent directory of the stores (temp)")
+        p.add_argument("--threads", type=int, help="threads of the main run (default: all)")
+        p.add_argument("--baseline", action="store_true", help="also run with --threads 1")
+        p.add_argument("--quiet", action="store_true", help="hide the run's own output")
+    p = sub.add_parser("reopen")
+    p.add_argument("dir", type=Path)
+    p.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args(argv)
-
-    cfg = Config.preset(args.preset)
-    parent = args.out or Path(tempfile.mkdtemp(prefix="drillopt-bench-"))
-    parent.mkdir(parents=True, exist_ok=True)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    runs = []
-    main_dir = parent / f"study-{stamp}-threads-{args.threads or 'all'}"
-    runs.append(_run(cfg, main_dir, args.samples, args.threads, not args.quiet))
-    if args.baseline:
-        runs.append(_run(cfg, parent / f"study-{stamp}-threads-1", args.samples, 1, not args.quiet))
-
-    if not args.quiet:
-        print(format_summary(runs[0]["result"]))
-        print()
-    print(
-        f"drillopt study benchmark: preset {args.preset}, {runs[0]['points']} points, "
-        f"{args.samples} realizations + 1 deterministic run per point, "
-        f"cpu count {os.cpu_count()}, stores under {parent}"
-    )
-    head = (
-        f"{'threads':>7} {'points':>6} {'wall [s]':>10} {'s/point':>9} "
-        f"{'ms/run':>8} {'peak RSS [MiB]':>15}"
-    )
-    print(head)
-    print("-" * len(head))
-    for r in runs:
-        print(
-            f"{r['threads']:>7} {r['points']:>6} {r['wall_s']:>10.2f} {r['per_point_s']:>9.3f} "
-            f"{r['per_realization_ms']:>8.2f} {r['peak_rss_mib']:>15.1f}"
-        )
-    if len(runs) == 2:
-        print(f"speed-up with all threads: {runs[1]['wall_s'] / runs[0]['wall_s']:.2f}x")
-        print("(peak RSS is of the whole process, so the second row includes the first run)")
-    return 0
+    if args.what == "reopen":
+        return bench_reopen(args)
+    return bench_run("optimize" if args.what == "study" else "envelope", args)
 
 
 if __name__ == "__main__":
