@@ -293,7 +293,7 @@ def test_envelope_flags(monkeypatch, capsys, tmp_path):
 
     mod.run_envelope = run_envelope
     mod.format_envelope = lambda r: f"TABLE OF {r}"
-    mod.write_envelope_report = lambda r, out: Path(out) / "report.md"
+    mod.write_envelope_report = lambda r, out, study=None: Path(out) / "report.md"
     monkeypatch.setitem(sys.modules, "drillopt.study.envelope", mod)
     argv = ["envelope", "--out", str(tmp_path / "e"), "--samples", "20", "--max-samples", "80",
             "--refine", "1", "--set", "envelope.rpm=[100, 110]"]  # fmt: skip

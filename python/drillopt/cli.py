@@ -171,6 +171,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--threads", type=int, metavar="T", help="worker threads per process")
     p.add_argument("--scheduler", metavar="ADDRESS", help="dask.distributed scheduler address")
     p.add_argument("--chunk-size", type=int, metavar="N", help="realizations per Dask task")
+    p.add_argument(
+        "--study", metavar="DIR", help="check the envelope against a study's decisions (DIR)"
+    )
     p.set_defaults(func=_cmd_envelope)
 
     p = sub.add_parser(
@@ -525,7 +528,18 @@ def _cmd_envelope(args: argparse.Namespace) -> int:
         progress=True,
     )
     print(format_envelope(result))
-    report = write_envelope_report(result, Path(args.out))
+    if args.study:
+        import json
+
+        from drillopt.study.envelope_text import consistency
+
+        summary = json.loads((Path(args.study) / "summary.json").read_text(encoding="utf-8"))
+        c = consistency(result.to_json(), summary)
+        print(
+            f"consistency with {args.study}: {c['checked']} decided points checked, "
+            f"{len(c['violations'])} contradictions" + "".join(f"\n  {v}" for v in c["violations"])
+        )
+    report = write_envelope_report(result, Path(args.out), study=args.study)
     print(f"report: {report} (figures in {report.parent / 'figures'})")
     return 0
 

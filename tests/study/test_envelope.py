@@ -86,3 +86,23 @@ def test_strategy_picks_the_lowest_unsettled_point_above_the_feasible_run():
     assert frontier_strategy(dec, keys) == keys[1]
     dec[keys[1]].escalated = True
     assert frontier_strategy(dec, keys) == keys[2]
+
+
+def test_consistency_with_a_study():
+    from drillopt.study.envelope_text import consistency
+
+    env = {"robust": [{"rpm": 100.0, "wob_low": 95.0, "wob_high": 100.0}]}
+    summary = {"points": [
+        {"rpm": 100.0, "wob": 95.0, "feasible_robust": True},
+        {"rpm": 100.0, "wob": 100.0, "feasible_robust": False},
+        {"rpm": 100.0, "wob": 105.0, "feasible_robust": True},   # above wob_high
+        {"rpm": 100.0, "wob": 90.0, "feasible_robust": False},   # below wob_low
+        {"rpm": 100.0, "wob": 97.0, "feasible_robust": "undecided"},
+        {"rpm": 110.0, "wob": 90.0, "feasible_robust": True},    # no such speed
+    ]}  # fmt: skip
+    c = consistency(env, summary)
+    assert c["checked"] == 4
+    assert [(v["wob"], v["study"]) for v in c["violations"]] == [
+        (105.0, "feasible"),
+        (90.0, "infeasible"),
+    ]

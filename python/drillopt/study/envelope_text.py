@@ -9,7 +9,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["envelope_section", "format_envelope", "write_envelope_report"]
+__all__ = ["consistency", "envelope_section", "format_envelope", "write_envelope_report"]
 
 #: Figures of the envelope report (file names in ``figures/``).
 FIGURES = {
@@ -86,6 +86,26 @@ def format_envelope(result: Any) -> str:
     return "\n".join(lines)
 
 
+def consistency(env: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
+    """The envelope against a study's robust decisions (its summary.json): every point the
+    study decides feasible must lie at or below its speed's ``wob_high``, every point it decides
+    infeasible at or above its speed's ``wob_low``. Returns ``{"checked", "violations"}``
+    (points of speeds the envelope does not have are skipped)."""
+    rows = {r["rpm"]: r for r in env.get("robust") or []}
+    checked, bad = 0, []
+    for p in summary.get("points", []):
+        row = rows.get(p["rpm"])
+        if row is None or p.get("feasible_robust") not in (True, False):
+            continue
+        checked += 1
+        lo, hi = row.get("wob_low"), row.get("wob_high")
+        if p["feasible_robust"] is True and hi is not None and p["wob"] > hi + 1e-9:
+            bad.append({"rpm": p["rpm"], "wob": p["wob"], "study": "feasible", "wob_high": hi})
+        if p["feasible_robust"] is False and lo is not None and p["wob"] < lo - 1e-9:
+            bad.append({"rpm": p["rpm"], "wob": p["wob"], "study": "infeasible", "wob_low": lo})
+    return {"checked": checked, "violations": bad}
+
+
 def envelope_section(env: dict[str, Any], figs: dict[str, str] | None = None) -> list[str]:
     """Markdown: the envelope's method, table and figures."""
     figs = figs or {}
@@ -150,8 +170,13 @@ def envelope_section(env: dict[str, Any], figs: dict[str, str] | None = None) ->
     return L
 
 
-def write_envelope_report(result: Any, out_dir: str | os.PathLike[str] | None = None) -> Path:
-    """Write ``report.md`` and the figures of an envelope (a result or its directory)."""
+def write_envelope_report(
+    result: Any,
+    out_dir: str | os.PathLike[str] | None = None,
+    study: str | os.PathLike[str] | None = None,
+) -> Path:
+    """Write ``report.md`` and the figures of an envelope (a result or its directory); with
+    ``study`` (a study's directory), a section on the consistency of the two."""
     if out_dir is None:
         out_dir = result.study.out if hasattr(result, "study") else result
     out = Path(out_dir)
@@ -183,6 +208,26 @@ def write_envelope_report(result: Any, out_dir: str | os.PathLike[str] | None = 
         stamp.write_text(json.dumps(mark))
     rel = {k: f"figures/{v}" for k, v in FIGURES.items()}
     text = ["# drillopt operating envelope", "", *envelope_section(env, rel)]
+    if study is not None:
+        summary = json.loads((Path(study) / "summary.json").read_text(encoding="utf-8"))
+        c = consistency(env, summary)
+        text += ["## Consistency with the study", ""]
+        if c["violations"]:
+            text.append(
+                f"Of the {c['checked']} decided points of the study in `{study}` at the "
+                f"envelope's speeds, {len(c['violations'])} contradict the envelope: "
+                + "; ".join(
+                    f"{v['rpm']:g} RPM / {v['wob']:g} kN decided {v['study']}"
+                    for v in c["violations"]
+                )
+                + "."
+            )
+        else:
+            text.append(
+                f"Every one of the {c['checked']} decided points of the study in `{study}` at "
+                "the envelope's speeds agrees with it: the feasible ones lie at or below their "
+                "speed's `wob_high`, the infeasible ones at or above its `wob_low`."
+            )
     path = out / "report.md"
     tmp = path.with_name(".report.md.tmp")
     tmp.write_text("\n".join(text).rstrip() + "\n", encoding="utf-8")
