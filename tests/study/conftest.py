@@ -76,7 +76,8 @@ class MC:
 
 def make_fake_engine(fail_at=None, spread=0.02, structural=1.0):
     """The fake engine module; ``fail_at``: {(rpm, wob): [indices]} realizations that fail;
-    ``structural``: scale of the structural noise (per unit dispersion)."""
+    ``structural``: scale of the structural noise and of the damage shift (per unit
+    dispersion)."""
     mod = types.ModuleType("drillopt.api")
     calls = {"simulate": [], "monte_carlo": []}
     fail_at = fail_at or {}
@@ -112,7 +113,8 @@ def make_fake_engine(fail_at=None, spread=0.02, structural=1.0):
             out["rate_of_penetration"][i] *= 1 + spread * (g[0] + h[0])
             out["stick_slip_factor"][i] *= 1 + spread * (g[1] + h[1])
             out["von_mises_max"][i] *= 1 + spread * (g[2] + h[2])
-            out["fatigue_damage"][i] *= (1 + spread * (g[1] + h[1])) ** 3
+            # the structural germs also move the damage's level (by `structural` x delta)
+            out["fatigue_damage"][i] *= (1 + spread * (g[1] + h[1])) ** 3 * (1 + structural * delta)
         if callable(progress):
             progress(samples)
         return MC(out, ok, failures, {}, seed, samples, first)

@@ -230,8 +230,9 @@ class Decider:
         return []
 
     def _ladder(self, k, d: PointDecision, n0: int) -> str | None:
-        """The first order of the basis-doubling ladder that agrees with the next one (its
-        quantiles and J within each other's CIs), or None while a rung is missing."""
+        """The first order of the basis-doubling ladder that agrees with the next one (the
+        confidence intervals of its quantiles and J overlap), or None while a rung is
+        missing."""
         prev_tag, prev = SCREEN, d.screen
         d.ladder = []
         for tag in self.ladder_tags:
@@ -240,7 +241,7 @@ class Decider:
             s = self.summary(k, tag, n0)
             c = fidelity.compare(prev, s)
             d.ladder.append({"from": prev_tag, "to": tag, **c})
-            if c["within_ci"]:
+            if c["overlap"]:
                 return tag  # the finer of the first two successive orders that agree
             prev_tag, prev = tag, s
         return self.ladder_tags[-1] if self.ladder_tags else SCREEN

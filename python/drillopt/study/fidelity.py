@@ -125,14 +125,31 @@ def _inside(x: float, lo: float, hi: float) -> bool:
     return not math.isnan(x) and not math.isnan(lo) and not math.isnan(hi) and lo <= x <= hi
 
 
+def _overlap(a: tuple[float, float, float], b: tuple[float, float, float]) -> bool:
+    """Whether two confidence intervals ``(value, low, high)`` overlap (a missing bound is
+    infinite; an interval without data overlaps nothing)."""
+    if math.isnan(a[0]) or math.isnan(b[0]):
+        return False
+
+    def lo(x: tuple[float, float, float]) -> float:
+        return -math.inf if math.isnan(x[1]) else x[1]
+
+    def hi(x: tuple[float, float, float]) -> float:
+        return math.inf if math.isnan(x[2]) else x[2]
+
+    return lo(a) <= hi(b) and lo(b) <= hi(a)
+
+
 def compare(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
-    """Two models' robust summaries at one point: ``agree`` (the same decision),
-    ``within_ci`` (each model's J and quantiles lie inside the other's confidence intervals,
-    i.e. they do not move within their CIs), and the values compared."""
+    """Two models' robust summaries at one point: ``agree`` (the same decision), ``overlap``
+    (for J and every quantile the two confidence intervals overlap: the estimates do not move
+    beyond their sampling error), ``within_ci`` (stricter: each model's values lie inside the
+    other's intervals), and the values compared."""
     ea, eb = _estimates(a), _estimates(b)
     within = all(_inside(ea[k][0], *eb[k][1:]) and _inside(eb[k][0], *ea[k][1:]) for k in ea)
     return {
         "agree": bool(a["feasible"] == b["feasible"]),
+        "overlap": bool(all(_overlap(ea[k], eb[k]) for k in ea)),
         "within_ci": bool(within),
         "values": {k: {"a": list(ea[k]), "b": list(eb[k])} for k in ea},
     }
@@ -141,11 +158,12 @@ def compare(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
 def structural_effect(every: Mapping[str, Any], bit_only: Mapping[str, Any]) -> dict[str, Any]:
     """The effect of the structural dispersions at a point: the screening model with every
     dispersion against the same model with the random bit-rock law only (the same germs
-    ``G_b``, realization by realization). They are *negligible* when J and every quantile of
-    each lie inside the other's confidence interval, and the relative change of each value."""
+    ``G_b``, realization by realization). They are *negligible* when the confidence intervals
+    of J and of every quantile overlap (the bit-rock law alone gives the same estimates within
+    their sampling error); also the relative change of each value."""
     c = compare(every, bit_only)
     change = {}
     for k, v in c["values"].items():
         x, y = v["a"][0], v["b"][0]
         change[k] = (y - x) / abs(x) if x and math.isfinite(x) and math.isfinite(y) else math.nan
-    return {"negligible": c["within_ci"], "relative_change": change, "values": c["values"]}
+    return {"negligible": c["overlap"], "relative_change": change, "values": c["values"]}

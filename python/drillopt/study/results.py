@@ -290,6 +290,7 @@ class StudyResult:
                             "from": r["from"],
                             "to": r["to"],
                             "agree": r["agree"],
+                            "overlap": r["overlap"],
                             "within_ci": r["within_ci"],
                         }
                         for r in d.ladder
