@@ -20,6 +20,7 @@ from drillopt.config import Config
 from drillopt.robust import CONSTRAINT_NAMES
 from drillopt.study.narrative import certificates_section, timings_section
 from drillopt.study.results import PAPER_DETERMINISTIC, PAPER_ROBUST
+from drillopt.study.text import fmt
 
 __all__ = ["KNOWN_CAUSES", "compare_with_paper", "summary_mark", "write_report"]
 
@@ -70,15 +71,8 @@ def summary_mark(summary: dict[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def _f(x: Any, fmt: str = ".4g") -> str:
-    if x is None:
-        return "-"
-    x = float(x)
-    if math.isnan(x):
-        return "-"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return format(x, fmt)
+def _f(x: Any, spec: str = ".4g") -> str:
+    return fmt(x, spec)
 
 
 def _pct(a: float, b: float) -> str:

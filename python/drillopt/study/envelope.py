@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import sys
 import time
 from collections import defaultdict
 from collections.abc import Mapping
@@ -41,12 +40,11 @@ from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, limits_of
 
 from .decide import PointDecision
 from .envelope_text import format_envelope, write_envelope_report
-from .executor import DEFAULT_CHUNK_SIZE, DaskExecutor, LocalExecutor, _import_distributed
 from .frontier import Band, FrontierPoint, band
 from .grid import grid_points
 from .results import PointResult, StudyResult
-from .runner import _Runner
-from .store import Store, drillopt_version, strict_json
+from .runner import _Runner, open_run
+from .store import strict_json
 
 __all__ = [
     "EnvelopeResult",
@@ -296,26 +294,11 @@ def run_envelope(
     ``envelope.json`` (the rows, the best speeds), ``envelope.nc`` (every point), and the
     store of :mod:`drillopt.study.store`. See the module docstring for the method."""
     t_start = time.perf_counter()
-    if scheduler is not None and client is not None:
-        raise InvalidParameterError("give either scheduler (an address) or client, not both")
-    if threads is not None:
-        _check_int("threads", threads, 1)
-    chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
     run_cfg, st = _resolve(config, settings)
-    if scheduler is not None or client is not None:
-        _import_distributed()  # before anything is written: a clear error without dask
-    version = drillopt_version()
-    show = bool(progress) and sys.stderr.isatty()
-    store = Store.open(out, run_cfg, version)
-    executor: Any = None
-    try:
-        if scheduler is not None or client is not None:
-            executor = DaskExecutor(
-                scheduler=scheduler, client=client, threads=threads, chunk=chunk,
-                fingerprint=store.fingerprint, version=version, show=show,
-            )  # fmt: skip
-        else:
-            executor = LocalExecutor(threads=threads, show=show)
+    with open_run(
+        run_cfg, out, threads=threads, scheduler=scheduler, client=client,
+        chunk_size=chunk_size, progress=progress,
+    ) as (store, executor, version, show):  # fmt: skip
         runner = _Runner(run_cfg, store, executor, robust=not deterministic_only, show=show)
         runner.add(grid_points(st.rpm, st.wob), 0)
         runner.compute(frontier_strategy)
@@ -346,10 +329,6 @@ def run_envelope(
         res.timings["outputs"] = time.perf_counter() - t0
         res.timings["total"] = time.perf_counter() - t_start
         return result
-    finally:
-        if executor is not None:
-            executor.close()
-        store.close()
 
 
 def probability_of_feasibility(result: StudyResult, point: PointResult) -> float:

@@ -4,10 +4,11 @@
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Any
+
+from .text import fmt
 
 __all__ = ["consistency", "envelope_section", "format_envelope", "write_envelope_report"]
 
@@ -19,10 +20,8 @@ FIGURES = {
 }
 
 
-def _f(x: Any, fmt: str = ".4g") -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    return format(x, fmt)
+def _f(x: Any, spec: str = ".4g") -> str:
+    return fmt(x, spec)
 
 
 def _env(result: Any) -> dict[str, Any]:
@@ -73,16 +72,8 @@ def format_envelope(result: Any) -> str:
                 f"(a point decided feasible: {_f(b.get('wob_low'), '.2f')} kN, J = "
                 f"{_f(b.get('J_low'))} m/s)"
             )
-    t = env.get("timings_s") or {}
-    if t:
-        lines.append(
-            "time: "
-            + ", ".join(
-                f"{k} {v:.1f} s"
-                for k, v in t.items()
-                if k in ("deterministic", "screening", "escalation", "outputs", "total")
-            )  # fmt: skip
-        )
+    if env.get("timings_s"):
+        lines.append(timings_line(env["timings_s"]))
     return "\n".join(lines)
 
 

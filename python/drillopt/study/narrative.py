@@ -3,8 +3,9 @@ summary.json (pure Python: a stored study can be reported without the engine).""
 
 from __future__ import annotations
 
-import math
 from typing import Any
+
+from .text import fmt
 
 __all__ = [
     "certificates_section",
@@ -22,10 +23,8 @@ _METRIC_WORDS = {
 }
 
 
-def _f(x: Any, fmt: str = ".3g") -> str:
-    if x is None or (isinstance(x, float) and not math.isfinite(x)):
-        return "-"
-    return format(x, fmt)
+def _f(x: Any, spec: str = ".3g") -> str:
+    return fmt(x, spec)
 
 
 def _pt(p: dict[str, Any]) -> str:

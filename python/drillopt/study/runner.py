@@ -10,11 +10,12 @@ where the decision matters, with more realizations where a point is undecided.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -261,6 +262,46 @@ def _up_to_date(store: Store, summary: dict[str, Any]) -> bool:
     return old == new
 
 
+@contextlib.contextmanager
+def open_run(
+    config: Config,
+    out: str | os.PathLike[str],
+    *,
+    threads: int | None,
+    scheduler: str | None,
+    client: Any,
+    chunk_size: int | None,
+    progress: bool,
+) -> Iterator[tuple[Store, Any, str, bool]]:
+    """The store of ``config`` at ``out`` and the executor of a run: ``(store, executor,
+    version, show)``. The arguments are checked and Dask imported (when asked for) before
+    anything is written; the executor and the store are closed at the end."""
+    if scheduler is not None and client is not None:
+        raise InvalidParameterError("give either scheduler (an address) or client, not both")
+    if threads is not None:
+        _check_int("threads", threads, 1)
+    chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
+    if scheduler is not None or client is not None:
+        _import_distributed()  # a clear error without dask, before anything is written
+    version = drillopt_version()
+    show = bool(progress) and sys.stderr.isatty()
+    store = Store.open(out, config, version)
+    executor: Any = None
+    try:
+        if scheduler is not None or client is not None:
+            executor = DaskExecutor(
+                scheduler=scheduler, client=client, threads=threads, chunk=chunk,
+                fingerprint=store.fingerprint, version=version, show=show,
+            )  # fmt: skip
+        else:
+            executor = LocalExecutor(threads=threads, show=show)
+        yield store, executor, version, show
+    finally:
+        if executor is not None:
+            executor.close()
+        store.close()
+
+
 def run_study(
     config: Config | None = None,
     out: str | os.PathLike[str] = "drillopt-out",
@@ -290,27 +331,12 @@ def run_study(
     of engine threads of one local Monte Carlo (default: all cores) or of one Dask task.
     """
     t_start = time.perf_counter()
-    if scheduler is not None and client is not None:
-        raise InvalidParameterError("give either scheduler (an address) or client, not both")
-    if threads is not None:
-        _check_int("threads", threads, 1)
-    chunk = DEFAULT_CHUNK_SIZE if chunk_size is None else _check_int("chunk_size", chunk_size, 1)
     config = _resolve(config, samples, max_samples, seed, refine)
-    if scheduler is not None or client is not None:
-        _import_distributed()  # before anything is written: a clear error without dask
     st = config.study
-    version = drillopt_version()
-    show = bool(progress) and sys.stderr.isatty()
-    store = Store.open(out, config, version)
-    executor: Any = None
-    try:
-        if scheduler is not None or client is not None:
-            executor = DaskExecutor(
-                scheduler=scheduler, client=client, threads=threads, chunk=chunk,
-                fingerprint=store.fingerprint, version=version, show=show,
-            )  # fmt: skip
-        else:
-            executor = LocalExecutor(threads=threads, show=show)
+    with open_run(
+        config, out, threads=threads, scheduler=scheduler, client=client,
+        chunk_size=chunk_size, progress=progress,
+    ) as (store, executor, version, show):  # fmt: skip
         runner = _Runner(config, store, executor, robust=not deterministic_only, show=show)
         runner.add(grid_points(st.rpm, st.wob), 0)
         runner.compute()
@@ -338,7 +364,3 @@ def run_study(
         result.timings["outputs"] = time.perf_counter() - t0
         result.timings["total"] = time.perf_counter() - t_start
         return result
-    finally:
-        if executor is not None:
-            executor.close()
-        store.close()

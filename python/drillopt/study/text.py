@@ -3,26 +3,37 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from .results import PAPER_DETERMINISTIC, PAPER_ROBUST, PointResult, StudyResult
 
-__all__ = ["format_summary"]
+__all__ = ["fmt", "format_summary", "timings_line"]
 
 _STATUS = {1: "yes", 0: "no", 2: "undecided"}
 
 
-def _g(x: float | None, fmt: str = ".4g") -> str:
-    if x is None or (isinstance(x, float) and math.isnan(x)):
+def fmt(x: Any, spec: str = ".4g") -> str:
+    """A number for a table: ``"-"`` for None or NaN, ``"inf"``/``"-inf"``, else ``spec``."""
+    if x is None:
+        return "-"
+    x = float(x)
+    if math.isnan(x):
         return "-"
     if math.isinf(x):
         return "inf" if x > 0 else "-inf"
-    return format(x, fmt)
+    return format(x, spec)
 
 
-def _ci(v: tuple[float, float, float] | None, fmt: str = ".3g") -> str:
+def timings_line(t: dict[str, float]) -> str:
+    """``time: deterministic 1.2 s, ...``: the stages of a run's ``timings_s``."""
+    stages = ("deterministic", "screening", "escalation", "outputs", "total")
+    return "time: " + ", ".join(f"{k} {v:.1f} s" for k, v in t.items() if k in stages)
+
+
+def _ci(v: tuple[float, float, float] | None, spec: str = ".3g") -> str:
     if v is None:
         return "-"
-    return f"{_g(v[0], fmt)} [{_g(v[1], fmt)}, {_g(v[2], fmt)}]"
+    return f"{fmt(v[0], spec)} [{fmt(v[1], spec)}, {fmt(v[2], spec)}]"
 
 
 def _model(p: PointResult) -> str:
@@ -71,12 +82,12 @@ def format_summary(result: StudyResult) -> str:
     for p in result.points:
         d = p.deterministic or {}
         row = (
-            f"{p.rpm:7g} {p.wob:7g} {p.level:3d} | {_g(p.J_deterministic):>9} "
-            f"{_g(d.get('von_mises_max', math.nan), '.4g'):>7} "
-            f"{_g(d.get('fatigue_damage', math.nan), '.3g'):>9} "
-            f"{_g(d.get('stick_slip_factor', math.nan), '.3f'):>6} "
+            f"{p.rpm:7g} {p.wob:7g} {p.level:3d} | {fmt(p.J_deterministic):>9} "
+            f"{fmt(d.get('von_mises_max', math.nan), '.4g'):>7} "
+            f"{fmt(d.get('fatigue_damage', math.nan), '.3g'):>9} "
+            f"{fmt(d.get('stick_slip_factor', math.nan), '.3f'):>6} "
             f"{_STATUS.get(p.feasible_deterministic, '-'):>4} "
-            f"{_g(100 * p.rom_error.get('fatigue_damage', math.nan), '+.0f') + '%':>7}"
+            f"{fmt(100 * p.rom_error.get('fatigue_damage', math.nan), '+.0f') + '%':>7}"
         )
         if robust:
             row += (
