@@ -8,7 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from .text import fmt
+from .text import fmt, timings_line
 
 __all__ = ["consistency", "envelope_section", "format_envelope", "write_envelope_report"]
 
