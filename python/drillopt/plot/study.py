@@ -448,6 +448,16 @@ def _render(item: tuple[str, str]) -> str | None:
     return path
 
 
+def _warm_up() -> None:
+    """Draw a small figure with text: the font manager and the renderer are loaded here, once,
+    instead of in every forked worker."""
+    import io
+
+    fig = Figure(figsize=(1, 1))
+    fig.text(0.5, 0.5, "$J$ [m/s]")
+    fig.savefig(io.BytesIO(), dpi=20)
+
+
 def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = None):
     """Draw and save ``jobs`` (``{key: callable returning a Figure or None}``) to ``paths``;
     with several cores, in forked worker processes (the figures are independent). Returns
@@ -467,6 +477,7 @@ def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = N
             except ValueError:  # pragma: no cover - no fork on this platform
                 ctx = None
             if ctx is not None:
+                _warm_up()  # fonts and the Agg renderer loaded once, before the fork
                 with ctx.Pool(workers) as pool:
                     done = pool.map(_render, items, chunksize=1)
                 return {k: Path(p) for (k, _), p in zip(items, done, strict=True) if p}
