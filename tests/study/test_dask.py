@@ -218,6 +218,20 @@ def test_failed_task_is_retried_then_reported(core, local_run, tmp_path, monkeyp
     assert_same_study(local_run, out)
 
 
+def test_envelope_on_dask_equals_local(client, tmp_path):
+    from drillopt.study.envelope import EnvelopeSettings, run_envelope
+
+    st = EnvelopeSettings(rpm=(110.0,), wob=(100.0, 110.0), samples=8, max_samples=16, refine=1)
+    cfg = small_config()
+    run_envelope(cfg, tmp_path / "local", settings=st, progress=False)
+    run_envelope(cfg, tmp_path / "dask", settings=st, client=client, chunk_size=3,
+                 threads=1, progress=False)  # fmt: skip
+    a = json.loads((tmp_path / "local" / "envelope.json").read_text())
+    b = json.loads((tmp_path / "dask" / "envelope.json").read_text())
+    for key in ("robust", "deterministic", "realizations", "escalated"):
+        assert a[key] == b[key], key
+
+
 def test_task_keys_and_chunks():
     ex = executor.DaskExecutor.__new__(executor.DaskExecutor)
     ex.fingerprint = "ab" * 32

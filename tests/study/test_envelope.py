@@ -106,3 +106,26 @@ def test_consistency_with_a_study():
         (105.0, "feasible"),
         (90.0, "infeasible"),
     ]
+
+
+def test_interrupted_envelope_resumes_to_the_same_result(tmp_path, make_engine, cfg):
+    eng = make_engine()
+    real = eng.monte_carlo
+    n = {"calls": 0}
+
+    def flaky(*args, **kw):
+        n["calls"] += 1
+        if n["calls"] == 6:
+            raise KeyboardInterrupt
+        return real(*args, **kw)
+
+    eng.monte_carlo = flaky
+    with pytest.raises(KeyboardInterrupt):
+        run_envelope(cfg, tmp_path / "a", settings=SETTINGS, progress=False)
+    eng.monte_carlo = real
+    run_envelope(cfg, tmp_path / "a", settings=SETTINGS, progress=False)
+    run_envelope(cfg, tmp_path / "b", settings=SETTINGS, progress=False)
+    a = json.loads((tmp_path / "a" / "envelope.json").read_text())
+    b = json.loads((tmp_path / "b" / "envelope.json").read_text())
+    for key in ("robust", "deterministic", "best_robust", "best_deterministic", "realizations"):
+        assert a[key] == b[key], key
