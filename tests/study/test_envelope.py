@@ -83,9 +83,16 @@ def test_strategy_picks_the_lowest_unsettled_point_above_the_feasible_run():
 
     keys = [(100.0, 90.0), (100.0, 95.0), (100.0, 100.0), (100.0, 105.0)]
     dec = {keys[0]: d(True, 1), keys[1]: d(False, 1), keys[2]: d(False, 2), keys[3]: d(True, 0)}
-    assert frontier_strategy(dec, keys) == keys[1]
-    dec[keys[1]].escalated = True
-    assert frontier_strategy(dec, keys) == keys[2]
+    assert frontier_strategy(dec, keys) == [keys[1]]
+    dec[keys[1]].escalated = True  # escalated, not complete: nothing more at this speed
+    assert frontier_strategy(dec, keys) == []
+    dec[keys[1]].complete = True
+    dec[keys[1]].summary = {"feasible": 1}
+    assert frontier_strategy(dec, keys) == [keys[2]]
+    # the speeds are independent: one point of each in the same round
+    other = [(110.0, 90.0), (110.0, 95.0)]
+    dec.update({other[0]: d(True, 1), other[1]: d(False, 2)})
+    assert frontier_strategy(dec, keys + other) == [keys[2], other[1]]
 
 
 def test_consistency_with_a_study():

@@ -12,10 +12,10 @@ The rule (docs/verification.md, "Three certificates"):
    undecided;
 2. a screening decision is **final** when each constraint's quantile interval clears its limit
    by more than the reduced model's error there (:func:`fidelity.screening_verdict`);
-3. with ``study.escalate = "all"``, every point that is not final (with ``"optimum"``: every
-   such point that could still be the optimum, its screened ``J`` upper bound reaching the
-   ``J`` lower bound of the best point decided feasible) is **escalated**, the highest ``J``
-   first, one at a time: the structural dispersions are
+3. with ``study.escalate = "all"``, every point that is not final is **escalated**, all
+   together (with ``"optimum"``: such a point that could still be the optimum, its screened
+   ``J`` upper bound reaching the ``J`` lower bound of the best point decided feasible, one at a
+   time, the highest ``J`` first): the structural dispersions are
    probed there (the same model with the bit-rock law only, the same germs ``G_b``); if they are
    negligible the point is decided by the full-order model with the random bit-rock law, else
    by the basis-doubling ladder's first order that agrees with the next one; the deciding model
@@ -41,8 +41,8 @@ __all__ = ["Decider", "PointDecision", "Request", "Strategy"]
 SCREEN, PROBE, FULL = "reduced", "reduced-bit", "full"
 
 
-#: Chooses the next point to escalate from the current decisions (None: no more).
-Strategy = Callable[[Mapping[Any, "PointDecision"], list[Any]], Any]
+#: Chooses the next points to escalate from the current decisions (an empty list: no more).
+Strategy = Callable[[Mapping[Any, "PointDecision"], list[Any]], list[Any]]
 
 
 @dataclass(frozen=True)
@@ -128,8 +128,9 @@ class Decider:
     def decide(self, keys: list[tuple[float, float]], strategy: Strategy | None = None):
         """``(decisions, requests)``: each point's current decision, and the realizations
         still needed (empty when every decision is complete). ``strategy(decisions, keys)``
-        names the next point to escalate, or None (default: :meth:`unsettled` with
-        ``escalate = "all"``, :meth:`optimum_candidate` with ``"optimum"``)."""
+        names the next points to escalate, their realizations then computed together
+        (default: :meth:`unsettled` with ``escalate = "all"``, :meth:`optimum_candidate` with
+        ``"optimum"``)."""
         dec: dict[Any, PointDecision] = {k: PointDecision() for k in keys}
         requests: list[Request] = []
         # 1. screening at the first size, everywhere
@@ -144,7 +145,7 @@ class Decider:
             d.final, d.reason = fidelity.screening_verdict(d.screen, self._errors(k), self.limits)
         if requests:
             return dec, requests
-        # 2. escalation, one point at a time, in the order the strategy chooses
+        # 2. escalation, in the rounds the strategy chooses (the points of a round together)
         escalated: list[Any] = []
         while True:
             pending = [r for k in escalated for r in self._escalation(k, dec[k])]
@@ -153,11 +154,12 @@ class Decider:
             if self.escalate == "none":
                 break
             default = self.unsettled if self.escalate == "all" else self.optimum_candidate
-            k = (strategy or default)(dec, keys)
-            if k is None:
+            new = (strategy or default)(dec, keys)
+            if not new:
                 break
-            dec[k].escalated = True
-            escalated.append(k)
+            for k in new:
+                dec[k].escalated = True
+                escalated.append(k)
         # 3. the points decided by the screening model: its own doubling rounds
         for k in keys:
             d = dec[k]
@@ -173,19 +175,19 @@ class Decider:
         return dec, requests
 
     @staticmethod
-    def unsettled(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
-        """The study's default strategy: the point with the highest screened J among those
-        whose screening decision is not final, or None."""
+    def unsettled(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list[Any]:
+        """The study's default strategy: every point whose screening decision is not final
+        (they do not depend on each other's outcome), the highest screened J first."""
+        order = {k: i for i, k in enumerate(keys)}
         candidates = [k for k in keys if not dec[k].final and not dec[k].escalated]
-        if not candidates:
-            return None
-        return max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
+        return sorted(candidates, key=lambda c: (-dec[c].screen["J"]["value"], order[c]))
 
     @staticmethod
-    def optimum_candidate(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
+    def optimum_candidate(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list[Any]:
         """The cheaper strategy: the point with the highest screened J among those that are
         not final and could still be the optimum (J upper bound >= the J lower bound of the
-        best point decided feasible so far), or None."""
+        best point decided feasible so far); one at a time, since each outcome moves that
+        bound."""
         best = Decider._best_final_j_low(dec)
         candidates = [
             k
@@ -193,8 +195,9 @@ class Decider:
             if not dec[k].final and not dec[k].escalated and not (dec[k].screen["J"]["high"] < best)
         ]
         if not candidates:
-            return None
-        return max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -keys.index(c)))
+            return []
+        order = {k: i for i, k in enumerate(keys)}
+        return [max(candidates, key=lambda c: (dec[c].screen["J"]["value"], -order[c]))]
 
     @staticmethod
     def _best_final_j_low(dec: Mapping[Any, PointDecision]) -> float:

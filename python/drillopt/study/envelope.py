@@ -104,12 +104,14 @@ def _status(d: PointDecision) -> int | None:
     return None
 
 
-def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
-    """The envelope's escalation order: at each speed (lowest first), the lowest point between
-    the last point settled feasible and the first settled infeasible that is not settled yet."""
+def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list[Any]:
+    """The envelope's escalation rounds: at each speed (the speeds are independent, so
+    together), the lowest point between the last point settled feasible and the first settled
+    infeasible that is not settled yet."""
     by_rpm: dict[float, list[Any]] = defaultdict(list)
     for k in keys:
         by_rpm[k[0]].append(k)
+    out = []
     for rpm in sorted(by_rpm):
         pts = sorted(by_rpm[rpm], key=lambda k: k[1])
         i = 0
@@ -120,8 +122,11 @@ def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> Any:
             if s == INFEASIBLE:
                 break
             if s is None and not dec[k].escalated:
-                return k
-    return None
+                out.append(k)
+                break
+            if s is None:  # escalated, not complete yet: its outcome moves the bracket
+                break
+    return out
 
 
 @dataclass
