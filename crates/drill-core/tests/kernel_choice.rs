@@ -17,10 +17,10 @@ fn the_choice_follows_the_environment_until_forced() {
     assert_eq!(kernels::active().unwrap(), Kernel::detect());
     std::env::remove_var(ENV);
     assert_eq!(kernels::active().unwrap(), Kernel::detect());
-    kernels::force(Choice::Portable);
+    kernels::force(Choice::Portable).unwrap();
     std::env::set_var(ENV, "auto");
     assert_eq!(kernels::active().unwrap(), Kernel::Portable);
-    kernels::force(Choice::Auto);
+    kernels::force(Choice::Auto).unwrap();
     std::env::set_var(ENV, "portable");
     assert_eq!(kernels::active().unwrap(), Kernel::detect());
     std::env::remove_var(ENV);

@@ -14,7 +14,7 @@
 //! realization (`f64`) or for a batch lane by lane.
 
 use super::law::{BitForces, BitRock};
-use crate::kernels::lanes::{Pack, Real};
+use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::params::IntegrationParams;
 
 /// newton iterations tried before the bracketed fallback.
@@ -93,12 +93,24 @@ pub struct Iterate<R = f64> {
 }
 
 /// the bit problems of the steps of one realization (`R = f64`) or of a batch, lane `l`
-/// holding realization `l`: the law, the germs `G_b` and `Δt/2 W`.
+/// holding realization `l`: the law, the germs `G_b`, `Δt/2 W` and the tolerance.
 #[derive(Debug, Clone, Copy)]
 pub struct FirstIteration<R = f64> {
     law: BitRock,
     germ: Option<[[R; 2]; 2]>,
     hw: [[R; 2]; 2],
+    tolerance: f64,
+}
+
+/// the end of a step in the lanes where the first iteration decides it
+/// ([`FirstIteration::conclude`]): `y` and the forces there, the lanes that accept the
+/// guess, those that accept the iterate; the other lanes need [`BitSolver::solve`].
+#[derive(Debug, Clone, Copy)]
+pub struct Concluded<R = f64> {
+    pub y: [R; 2],
+    pub forces: [R; 2],
+    pub guess: Mask,
+    pub iterate: Mask,
 }
 
 impl<R: Real> FirstIteration<R> {
@@ -120,6 +132,41 @@ impl<R: Real> FirstIteration<R> {
             law,
             germ,
             hw: [[h(0, 0), h(0, 1)], [h(1, 0), h(1, 1)]],
+            tolerance: solvers[0].tolerance,
+        }
+    }
+
+    /// [`BitSolver::conclude`] in every lane at once, without the full solve: the guess where
+    /// it already solves the step, the iterate where it decreases the residual below the
+    /// tolerance (the same tests, in the same arithmetic).
+    #[inline(always)]
+    pub fn conclude(&self, y_lin: [R; 2], at: &AtGuess<R>, it: &Iterate<R>) -> Concluded<R> {
+        let finite2 = |x: [R; 2]| x[0].finite() & x[1].finite();
+        let usable = at.forces.force.finite()
+            & at.forces.torque.finite()
+            & finite2(at.inverse[0])
+            & finite2(at.inverse[1])
+            & finite2(at.p);
+        let s = [
+            R::splat(SCALE[0]) + y_lin[0].abs(),
+            R::splat(SCALE[1]) + y_lin[1].abs(),
+        ];
+        let tol = R::splat(self.tolerance);
+        let small = |r: [R; 2]| r[0].abs().le(tol * s[0]) & r[1].abs().le(tol * s[1]);
+        let norm = |a: [R; 2]| Real::max(a[0].abs() * s[1], a[1].abs() * s[0]);
+        let small_r = small(it.r);
+        let guess = usable & small_r;
+        let iterate =
+            usable & !small_r & finite2(it.ft) & norm(it.rt).lt(norm(it.r)) & small(it.rt);
+        let pick = |a: R, b: R| R::select(guess, a, b);
+        Concluded {
+            y: [pick(at.guess[0], it.yt[0]), pick(at.guess[1], it.yt[1])],
+            forces: [
+                pick(at.forces.force, it.ft[0]),
+                pick(at.forces.torque, it.ft[1]),
+            ],
+            guess,
+            iterate,
         }
     }
 
@@ -204,45 +251,22 @@ impl BitSolver {
         (a[0].abs() * s[1]).max(a[1].abs() * s[0]) < (b[0].abs() * s[1]).max(b[1].abs() * s[0])
     }
 
-    /// the end of the step of lane `l` (this solver's realization) from its first iteration:
-    /// the guess when it already solves the step, the iterate when it decreases the residual
-    /// below the tolerance, the full solve from the guess otherwise.
+    /// the full solve of lane `l` (this solver's realization) from the guess of `at`, where
+    /// [`FirstIteration::conclude`] did not decide the step.
     #[inline(always)]
-    pub fn conclude<R: Real>(
+    pub fn solve_from<R: Real>(
         &self,
         y_lin: [f64; 2],
         at: &AtGuess<R>,
-        it: &Iterate<R>,
         l: usize,
     ) -> std::result::Result<Solved, String> {
         let v = |x: [R; 2]| [x[0].lane(l), x[1].lane(l)];
-        let forces = || BitForces {
+        let forces = BitForces {
             force: at.forces.force.lane(l),
             torque: at.forces.torque.lane(l),
             jacobian: [v(at.forces.jacobian[0]), v(at.forces.jacobian[1])],
         };
-        let finite = |x: [R; 2]| x[0].lane(l).is_finite() && x[1].lane(l).is_finite();
-        let usable = at.forces.force.lane(l).is_finite()
-            && at.forces.torque.lane(l).is_finite()
-            && finite(at.inverse[0])
-            && finite(at.inverse[1])
-            && finite(at.p);
-        if usable {
-            let s = [SCALE[0] + y_lin[0].abs(), SCALE[1] + y_lin[1].abs()];
-            let r = v(it.r);
-            if self.small(r, s) {
-                return Ok(Solved::new(v(at.guess), forces(), 0));
-            }
-            let (rt, ft) = (v(it.rt), v(it.ft));
-            if ft[0].is_finite()
-                && ft[1].is_finite()
-                && Self::smaller(rt, r, s)
-                && self.small(rt, s)
-            {
-                return Ok(Solved::new(v(it.yt), BitForces::without_jacobian(ft), 1));
-            }
-        }
-        self.solve(y_lin, v(at.guess), forces())
+        self.solve(y_lin, v(at.guess), forces)
     }
 
     /// solves `y = y_lin + Δt/2 W f(y)` from the guess `y`, with `f = law(y)` (which the caller
@@ -386,12 +410,17 @@ mod tests {
         ] {
             let at = first.at_guess(guess);
             let it = first.iterate(&at, y_lin);
-            let a = s.conclude(y_lin, &at, &it, 0).unwrap();
+            let c = first.conclude(y_lin, &at, &it);
+            let a = if c.guess | c.iterate != 0 {
+                c.y
+            } else {
+                s.solve_from(y_lin, &at, 0).unwrap().y
+            };
             let b = s
                 .solve(y_lin, guess, s.law.eval(guess[0], guess[1]))
                 .unwrap();
-            assert!(scaled_residual(&s, y_lin, a.y) <= 1e-9);
-            for ((x, y), scale) in a.y.iter().zip(b.y).zip(SCALE) {
+            assert!(scaled_residual(&s, y_lin, a) <= 1e-9);
+            for ((x, y), scale) in a.iter().zip(b.y).zip(SCALE) {
                 assert!((x - y).abs() <= 1e-9 * (scale + y.abs()));
             }
         }

@@ -16,7 +16,7 @@ use super::Kernel;
 pub const LANES: usize = 8;
 const _: () = assert!(
     LANES == 8,
-    "advance_avx2 handles LANES = 8 as two 4-wide halves"
+    "advance_avx2 handles LANES = 8 as two 4-wide halves, advance_avx512 as one register"
 );
 
 /// observed linear forms: the two bit velocities, then `bit_u · q`, strain and twist.
@@ -61,6 +61,9 @@ pub fn advance<const R: usize>(
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA.
         Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Kernel::Avx512` is only ever chosen when the CPU has AVX-512 and FMA.
+        Kernel::Avx512 => unsafe { advance_avx512::<R>(coef, state, last, t) },
         _ => advance_portable::<R>(coef, state, last, t),
     }
 }
@@ -169,6 +172,68 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
     })
 }
 
+/// [`advance_avx2`] with AVX-512 vectors: one `8 x f64` register per `LANES` blocks, the same
+/// fused multiply-adds lane by lane and the same final sums (the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+pub(crate) unsafe fn advance_avx512<const R: usize>(
+    coef: &[Blocks],
+    state: &mut [BlockState],
+    last: [f64; 2],
+    t: f64,
+) -> [f64; R] {
+    use std::arch::x86_64::*;
+    let f = _mm512_set1_pd(last[0]);
+    let tq = _mm512_set1_pd(last[1]);
+    let tt = _mm512_set1_pd(t);
+    let mut acc = [_mm512_setzero_pd(); R];
+    macro_rules! ld {
+        ($a:expr) => {
+            _mm512_loadu_pd($a.as_ptr())
+        };
+    }
+    for (c, s) in coef.iter().zip(state.iter_mut()) {
+        let mut z = [_mm512_setzero_pd(); 2];
+        for comp in 0..2 {
+            z[comp] = _mm512_fmadd_pd(
+                ld!(c.gt[comp]),
+                tq,
+                _mm512_fmadd_pd(ld!(c.gf[comp]), f, ld!(s.u[comp])),
+            );
+        }
+        let mut u = [_mm512_setzero_pd(); 2];
+        for comp in 0..2 {
+            u[comp] = _mm512_fmadd_pd(
+                ld!(c.b[2 * comp]),
+                z[0],
+                _mm512_fmadd_pd(
+                    ld!(c.b[2 * comp + 1]),
+                    z[1],
+                    _mm512_fmadd_pd(ld!(c.c1[comp]), tt, ld!(c.c0[comp])),
+                ),
+            );
+        }
+        for (r, acc) in acc.iter_mut().enumerate() {
+            *acc = _mm512_fmadd_pd(
+                ld!(c.rows[r][0]),
+                u[0],
+                _mm512_fmadd_pd(ld!(c.rows[r][1]), u[1], *acc),
+            );
+        }
+        for comp in 0..2 {
+            _mm512_storeu_pd(s.z[comp].as_mut_ptr(), z[comp]);
+            _mm512_storeu_pd(s.u[comp].as_mut_ptr(), u[comp]);
+        }
+    }
+    // lanes (l, l+4), then (l, l+2), then (0, 1): the sums of advance_avx2.
+    std::array::from_fn(|r| {
+        let a = acc[r];
+        let h = _mm256_add_pd(_mm512_castpd512_pd256(a), _mm512_extractf64x4_pd::<1>(a));
+        let q = _mm_add_pd(_mm256_castpd256_pd128(h), _mm256_extractf128_pd::<1>(h));
+        _mm_cvtsd_f64(_mm_add_sd(q, _mm_unpackhi_pd(q, q)))
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -201,10 +266,22 @@ mod tests {
             s.u.iter_mut().flatten().for_each(|v| *v = next());
         }
         let mut s2 = state.clone();
+        let state_before = state.clone();
         let a = advance_portable::<ROWS>(&coef, &mut state, [1.5e5, -2e3], 61.25);
-        if Kernel::detect() == Kernel::Avx2 {
+        if Kernel::Avx2.available() {
             // SAFETY: detected above.
             let b = unsafe { advance_avx2::<ROWS>(&coef, &mut s2, [1.5e5, -2e3], 61.25) };
+            if Kernel::Avx512.available() {
+                // the AVX-512 loop: the bits of the AVX2 one.
+                let mut s3 = state_before.clone();
+                // SAFETY: detected above.
+                let c = unsafe { advance_avx512::<ROWS>(&coef, &mut s3, [1.5e5, -2e3], 61.25) };
+                assert_eq!(b, c);
+                for (p, q) in s2.iter().zip(&s3) {
+                    assert_eq!(p.u, q.u);
+                    assert_eq!(p.z, q.z);
+                }
+            }
             for (x, y) in a.iter().zip(&b) {
                 assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0), "{x} vs {y}");
             }

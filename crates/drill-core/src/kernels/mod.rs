@@ -8,19 +8,23 @@
 //! while [`force`] has not been called). the run then goes through [`dispatch`], which
 //! compiles its time loop for that kernel.
 //!
-//! - `avx2`: the time loop compiled for AVX2 (the batch lanes in one register), the block loop
+//! - `avx512`: the time loop compiled for AVX-512 (eight batch lanes in one register), the
+//!   block loop with AVX-512 and FMA;
+//! - `avx2`: the time loop compiled for AVX2 (four batch lanes to a register), the block loop
 //!   with AVX2 and FMA;
 //! - `portable`: plain Rust, the scalar reference.
 //!
-//! the AVX2 block loop fuses multiply-adds, the portable one does not: the two kernels agree
-//! to round-off. within one kernel a realization gives the same bits alone, in a batch and on
-//! any number of threads.
+//! the vector block loops fuse multiply-adds, the portable one does not: the portable kernel
+//! agrees with the others to round-off. `avx512` and `avx2` run the same operations lane by
+//! lane, so they give the same bits. within one kernel a realization gives the same bits
+//! alone, in a batch and on any number of threads.
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
 use crate::error::{DrillError, Result};
 
 pub mod blocks;
+pub mod forms;
 pub mod lanes;
 
 /// an instruction set the engine is compiled for.
@@ -30,49 +34,92 @@ pub enum Kernel {
     Portable,
     /// x86-64 with AVX2 and FMA.
     Avx2,
+    /// x86-64 with AVX-512 (F, DQ, VL, BW) besides AVX2 and FMA: the same arithmetic as
+    /// [`Kernel::Avx2`] (the same bits), eight lanes to a register.
+    Avx512,
 }
 
 impl Kernel {
-    /// the best kernel of this CPU (AVX-512 measured no faster than AVX2 here).
+    /// the best kernel of this CPU.
     pub fn detect() -> Kernel {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx2") && has!("fma") {
+                if has!("avx512f") && has!("avx512dq") && has!("avx512vl") && has!("avx512bw") {
+                    return Kernel::Avx512;
+                }
                 return Kernel::Avx2;
             }
         }
         Kernel::Portable
     }
 
-    /// `"portable"` or `"avx2"`.
+    /// `"portable"`, `"avx2"` or `"avx512"`.
     pub fn name(self) -> &'static str {
         match self {
             Kernel::Portable => "portable",
             Kernel::Avx2 => "avx2",
+            Kernel::Avx512 => "avx512",
+        }
+    }
+
+    /// whether this CPU can run the kernel.
+    pub fn available(self) -> bool {
+        matches!(
+            (self, Kernel::detect()),
+            (Kernel::Portable, _) | (_, Kernel::Avx512) | (Kernel::Avx2, Kernel::Avx2)
+        )
+    }
+
+    /// the realizations a Monte Carlo batch integrates together with this kernel (one
+    /// register of lanes with AVX-512, two with AVX2, four lanes for the portable loop).
+    pub fn batch(self) -> usize {
+        match self {
+            Kernel::Portable => 4,
+            Kernel::Avx2 | Kernel::Avx512 => 8,
         }
     }
 }
 
-/// what a run may ask for: the best kernel of the CPU or the portable reference.
+/// what a run may ask for: the best kernel of the CPU, the AVX2 kernel (on a CPU that has
+/// it) or the portable reference.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Choice {
     Auto,
+    Avx2,
     Portable,
 }
+
+const CHOICES: &str = "must be \"auto\", \"avx2\" or \"portable\"";
 
 impl std::str::FromStr for Choice {
     type Err = DrillError;
 
-    /// `"auto"` or `"portable"`.
+    /// `"auto"`, `"avx2"` or `"portable"`.
     fn from_str(s: &str) -> Result<Self> {
         match s {
             "auto" => Ok(Choice::Auto),
+            "avx2" => Ok(Choice::Avx2),
             "portable" => Ok(Choice::Portable),
             other => Err(DrillError::invalid(
                 "kernel",
-                format!("must be \"auto\" or \"portable\", got {other:?}"),
+                format!("{CHOICES}, got {other:?}"),
+            )),
+        }
+    }
+}
+
+impl Choice {
+    /// the kernel of this choice on this CPU; `avx2` on a CPU without it is an error.
+    pub fn kernel(self) -> Result<Kernel> {
+        match self {
+            Choice::Auto => Ok(Kernel::detect()),
+            Choice::Portable => Ok(Kernel::Portable),
+            Choice::Avx2 if Kernel::Avx2.available() => Ok(Kernel::Avx2),
+            Choice::Avx2 => Err(DrillError::invalid(
+                "kernel",
+                "\"avx2\": this CPU lacks AVX2 or FMA",
             )),
         }
     }
@@ -84,13 +131,17 @@ pub const ENV: &str = "DRILLOPT_KERNEL";
 /// the process-wide choice: none yet (follow [`ENV`]), auto or portable.
 static FORCED: AtomicU8 = AtomicU8::new(0);
 
-/// sets the kernel of the runs started from now on, for the whole process (over [`ENV`]).
-pub fn force(choice: Choice) {
+/// sets the kernel of the runs started from now on, for the whole process (over [`ENV`]);
+/// an error (and no change) for `avx2` on a CPU without it.
+pub fn force(choice: Choice) -> Result<()> {
+    choice.kernel()?;
     let code = match choice {
         Choice::Auto => 1,
         Choice::Portable => 2,
+        Choice::Avx2 => 3,
     };
     FORCED.store(code, Ordering::Relaxed);
+    Ok(())
 }
 
 /// the kernel a run started now uses; an invalid [`ENV`] is an error.
@@ -98,17 +149,17 @@ pub fn active() -> Result<Kernel> {
     let choice = match FORCED.load(Ordering::Relaxed) {
         1 => Choice::Auto,
         2 => Choice::Portable,
+        3 => Choice::Avx2,
         _ => match std::env::var(ENV) {
             Err(_) => Choice::Auto,
-            Ok(v) => v.parse().map_err(|_| {
-                DrillError::invalid(ENV, format!("must be \"auto\" or \"portable\", got {v:?}"))
-            })?,
+            Ok(v) => v
+                .parse::<Choice>()
+                .map_err(|_| DrillError::invalid(ENV, format!("{CHOICES}, got {v:?}")))?,
         },
     };
-    Ok(match choice {
-        Choice::Auto => Kernel::detect(),
-        Choice::Portable => Kernel::Portable,
-    })
+    choice
+        .kernel()
+        .map_err(|e| DrillError::invalid(ENV, e.to_string()))
 }
 
 /// work compiled for the kernel that runs it: [`Task::run`] must be `#[inline(always)]`, so
@@ -124,16 +175,28 @@ pub trait Task {
 pub fn dispatch<T: Task>(kernel: Kernel, task: T) -> T::Output {
     match kernel {
         #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 (Kernel::detect).
+        // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA
+        // (Kernel::detect, Choice::kernel).
         Kernel::Avx2 => unsafe { run_avx2(task) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Kernel::Avx512` is only ever chosen when the CPU has it (Kernel::detect).
+        Kernel::Avx512 => unsafe { run_avx512(task) },
         _ => task.run(Kernel::Portable),
     }
 }
 
+// the time loop is compiled without `fma`: its lane arithmetic must stay unfused (the same
+// bits as the portable loop); the block loop enables it for itself.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<T: Task>(task: T) -> T::Output {
     task.run(Kernel::Avx2)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512dq,avx512vl,avx512bw")]
+unsafe fn run_avx512<T: Task>(task: T) -> T::Output {
+    task.run(Kernel::Avx512)
 }
 
 #[cfg(test)]
@@ -144,10 +207,12 @@ mod tests {
     fn choices_parse_and_bad_names_are_invalid_parameters() {
         assert_eq!("auto".parse::<Choice>().unwrap(), Choice::Auto);
         assert_eq!("portable".parse::<Choice>().unwrap(), Choice::Portable);
+        assert_eq!("avx2".parse::<Choice>().unwrap(), Choice::Avx2);
         assert!(matches!(
             "avx512".parse::<Choice>(),
             Err(DrillError::InvalidParameter { .. })
         ));
         assert_eq!(Kernel::Portable.name(), "portable");
+        assert!(Kernel::Portable.available() && Kernel::detect().available());
     }
 }

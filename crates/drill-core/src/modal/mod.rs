@@ -12,6 +12,7 @@ pub mod reduced;
 
 use crate::error::Result;
 use crate::fem::FeModel;
+use crate::kernels::forms::RowGroups;
 use crate::linalg::TriSym;
 use crate::params::{Basis, ModelKind, Params};
 use crate::rpm_to_rad_s;
@@ -88,8 +89,9 @@ pub enum Structure {
     Modal {
         omega: Vec<f64>,
         rigid: usize,
-        /// `Φᵀ Φ` (row-major) for `‖ū‖² = qᵀ Φᵀ Φ q`.
+        /// `Φᵀ Φ` (row-major) for `‖ū‖² = qᵀ Φᵀ Φ q`, and by groups of rows.
         gram: Vec<f64>,
+        gram_rows: RowGroups,
         /// `Φ_θᵀ 1` and the number of torsional DOFs (free-free basis: to remove `Ω t`).
         theta_sum: Vec<f64>,
         theta_count: f64,
@@ -188,19 +190,27 @@ impl DynamicModel {
     /// from the prestressed state without the imposed rigid rotation (the integrand of the
     /// paper's `conv(n_s)`, Fig. 11; axial DOFs in m, torsional in rad).
     pub fn displacement_norm(&self, q: &[f64], t: f64) -> f64 {
+        self.displacement_norm_with(q, t, &mut Vec::new())
+    }
+
+    /// [`DynamicModel::displacement_norm`] with a scratch buffer (the same bits).
+    #[inline(always)]
+    pub fn displacement_norm_with(&self, q: &[f64], t: f64, scratch: &mut Vec<f64>) -> f64 {
         let rot = self.omega_top * t;
         match &self.structure {
             Structure::Modal {
-                gram,
+                gram_rows,
                 theta_sum,
                 theta_count,
                 ..
             } => {
+                // Σ_i q_i (Φᵀ Φ q)_i, the rows' dots eight at a time.
                 let n = q.len();
+                scratch.resize(n, 0.0);
+                gram_rows.dots(q, scratch);
                 let mut s = 0.0;
-                for i in 0..n {
-                    let row = &gram[i * n..(i + 1) * n];
-                    s += q[i] * crate::linalg::dot(row, q);
+                for (qi, di) in q.iter().zip(scratch.iter()) {
+                    s += qi * di;
                 }
                 s - 2.0 * rot * crate::linalg::dot(theta_sum, q) + rot * rot * theta_count
             }

@@ -5,6 +5,7 @@ use super::modes::field_modes;
 use super::{DynamicModel, Observations, Row, Structure};
 use crate::error::Result;
 use crate::fem::FeModel;
+use crate::kernels::forms::RowGroups;
 use crate::params::{Basis, Params};
 
 impl DynamicModel {
@@ -145,6 +146,7 @@ impl DynamicModel {
             Structure::Modal {
                 omega,
                 rigid,
+                gram_rows: RowGroups::new(n, n, |i, j| gram[i * n + j]),
                 gram,
                 theta_sum,
                 theta_count: if free_free { t_mass.len() as f64 } else { 0.0 },

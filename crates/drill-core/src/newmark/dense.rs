@@ -119,7 +119,7 @@ impl DenseSystem {
 
 impl DenseSystem {
     /// `(A, a_f, a_t)` of `a_lin = a_f + a_t Ω t - A [q̃ | ṽ]`, `A` row-major `n × 2n`.
-    pub(crate) fn step_operator(&self) -> (Vec<f64>, &[f64], &[f64]) {
+    pub fn step_operator(&self) -> (Vec<f64>, &[f64], &[f64]) {
         let (n, np) = (self.n, self.stride);
         let mut a = vec![0.0; 2 * n * n];
         for i in 0..n {

@@ -18,9 +18,10 @@ pub mod spectral;
 pub mod tridiag;
 
 pub use dense::DenseSystem;
-pub use spectral::SpectralStepper;
+pub use spectral::{SpectralBatch, SpectralStepper};
 pub use tridiag::TriSystem;
 
+use crate::kernels::lanes::{Mask, Pack};
 use crate::modal::{Observations, Row};
 
 /// `β` of the average acceleration scheme.
@@ -129,6 +130,66 @@ pub trait Stepper {
     fn outputs(&self) -> [f64; 3];
     /// whether the state is finite.
     fn is_finite(&self) -> bool;
+}
+
+/// the linear parts of the `N` lanes of a batch as the time loop sees them, their bit
+/// velocities and forces in the lanes of `R` (one [`Stepper`] per lane, [`Steppers`], or one
+/// system stepped in every lane at once).
+pub trait Batch<R: Pack<N>, const N: usize> {
+    /// starts the step to time `t` (s) in the lanes of `live` (see [`Stepper::advance`]).
+    fn advance(&mut self, t: f64, live: Mask);
+    /// `y_lin` of every lane (see [`Stepper::y_lin`]).
+    fn y_lin(&self) -> [R; 2];
+    /// ends the step of the lanes of `live` with their bit forces `[force, torque]`; `q`, when
+    /// given, receives `q_{n+1}` of each lane.
+    fn correct(&mut self, forces: [R; 2], live: Mask, q: Option<&mut [Vec<f64>; N]>);
+    /// `[bit_u · q, strain · q, twist · q]` of every lane (see [`Stepper::outputs`]).
+    fn outputs(&self) -> [R; 3];
+    /// whether the state of lane `l` is finite.
+    fn is_finite(&self, l: usize) -> bool;
+}
+
+/// one [`Stepper`] per lane.
+pub struct Steppers<S, const N: usize>(pub [S; N]);
+
+impl<S: Stepper, R: Pack<N>, const N: usize> Batch<R, N> for Steppers<S, N> {
+    #[inline(always)]
+    fn advance(&mut self, t: f64, live: Mask) {
+        for (l, s) in self.0.iter_mut().enumerate() {
+            if (live >> l) & 1 != 0 {
+                s.advance(t);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn y_lin(&self) -> [R; 2] {
+        let y: [[f64; 2]; N] = std::array::from_fn(|l| self.0[l].y_lin());
+        [
+            R::pack(std::array::from_fn(|l| y[l][0])),
+            R::pack(std::array::from_fn(|l| y[l][1])),
+        ]
+    }
+
+    #[inline(always)]
+    fn correct(&mut self, forces: [R; 2], live: Mask, mut q: Option<&mut [Vec<f64>; N]>) {
+        for (l, s) in self.0.iter_mut().enumerate() {
+            if (live >> l) & 1 != 0 {
+                let ql = q.as_mut().map(|q| &mut q[l][..]);
+                s.correct(forces[0].lane(l), forces[1].lane(l), ql);
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn outputs(&self) -> [R; 3] {
+        let o: [[f64; 3]; N] = std::array::from_fn(|l| self.0[l].outputs());
+        std::array::from_fn(|k| R::pack(std::array::from_fn(|l| o[l][k])))
+    }
+
+    fn is_finite(&self, l: usize) -> bool {
+        self.0[l].is_finite()
+    }
 }
 
 /// the Newmark step in the original coordinates, for any [`LinearSystem`].

@@ -16,9 +16,11 @@
 //! [`crate::kernels::blocks`].
 
 use super::block_form::{block_diagonalise, BlockForm};
-use super::{DenseSystem, Drive, LinearSystem, Schedule, State, Stepper, NEWMARK_BETA};
+use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA};
 use crate::error::Result;
 use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
+use crate::kernels::forms::RowGroups;
+use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::Kernel;
 
 /// a vector in the `z` basis: for each block of `B`, its two components (`nb` blocks, the
@@ -65,9 +67,31 @@ impl Basis {
         }
         out
     }
+
+    /// `r_i Q` for the `count` rows of `r` (row-major `count × m`): [`Basis::row`] of each row
+    /// (the same sums, in the same order), the columns side by side.
+    fn rows(&self, r: &[f64], count: usize) -> ZVec {
+        let (m, q) = (self.m, &self.form.q);
+        let mut out = vec![[0.0; 2]; count * self.nb];
+        let mut acc = vec![0.0; m];
+        for i in 0..count {
+            // the iterator's sum starts from -0.0.
+            acc.iter_mut().for_each(|a| *a = -0.0);
+            for (rk, qk) in r[i * m..(i + 1) * m].iter().zip(q.chunks_exact(m)) {
+                for (a, qkc) in acc.iter_mut().zip(qk) {
+                    *a += rk * qkc;
+                }
+            }
+            for (c, a) in acc.iter().enumerate() {
+                out[i * self.nb + c / 2][c % 2] = *a;
+            }
+        }
+        out
+    }
 }
 
-/// the recurrence in block-diagonal form, with the state of one run.
+/// the recurrence in block-diagonal form of one realization, with its state: a lane of a
+/// [`SpectralBatch`].
 #[derive(Debug, Clone)]
 pub struct SpectralStepper {
     coef: Vec<Blocks>,
@@ -79,28 +103,16 @@ pub struct SpectralStepper {
     constant: [f64; ROWS],
     slope: [f64; ROWS],
     force: [[f64; 2]; 3],
-    /// `q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f`: `R` row-major `n × 2 nb`, each row in the
+    /// `q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f`: the rows of `R` by groups, each row in the
     /// memory order of the `z` of `state`.
-    recon: Vec<f64>,
+    recon: RowGroups,
     recon0: Vec<f64>,
     recon1: Vec<f64>,
     recon_g: [Vec<f64>; 2],
     n: usize,
+    /// the forms at the first predictor.
     value: [f64; ROWS],
-    acc: [f64; ROWS],
-    out: [f64; 3],
-    /// time of the current step.
-    t: f64,
-    /// whether `value` holds the displacement forms of the current step, and whether the
-    /// next one needs them (the block loop computes the first 2 or all [`ROWS`] forms).
-    observed: bool,
-    observe_next: bool,
     schedule: Schedule,
-    /// the step after the current one and its phase `% schedule.every`.
-    next: usize,
-    next_phase: usize,
-    /// the bit force and torque of the last step (not yet added to `u`).
-    last: [f64; 2],
     kernel: Kernel,
 }
 
@@ -234,17 +246,17 @@ impl SpectralStepper {
         let value: [f64; ROWS] = std::array::from_fn(|k| zdot(&rows_z[k], &z));
         // reconstruction of q_{n+1}: ([I | 0] - Δt²/4 A) Q, each row in the memory order of
         // `BlockState::z` (per chunk, LANES first then LANES second components).
-        let mut recon = vec![0.0; n * 2 * nb];
-        for i in 0..n {
-            let r: Vec<f64> = (0..m)
-                .map(|j| (if j == i { 1.0 } else { 0.0 }) - qdt * a(i, j))
-                .collect();
-            for (k, rz) in basis.row(&r).iter().enumerate() {
-                let (ch, l) = (k / LANES, k % LANES);
-                recon[i * 2 * nb + ch * 2 * LANES + l] = rz[0];
-                recon[i * 2 * nb + ch * 2 * LANES + LANES + l] = rz[1];
-            }
-        }
+        let r: Vec<f64> = (0..n * m)
+            .map(|k| {
+                let (i, j) = (k / m, k % m);
+                (if j == i { 1.0 } else { 0.0 }) - qdt * a(i, j)
+            })
+            .collect();
+        let rq = basis.rows(&r, n);
+        let recon = RowGroups::new(n, 2 * nb, |i, p| {
+            let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
+            rq[i * nb + ch * LANES + l][comp]
+        });
 
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
@@ -286,31 +298,122 @@ impl SpectralStepper {
             ],
             n,
             value,
-            acc: [0.0; ROWS],
-            out: [0.0; 3],
+            schedule,
+            kernel,
+        })
+    }
+
+    /// `q_{n+1}` from the state `z` of the current step, at `t` with the bit forces `f`.
+    #[inline(always)]
+    fn reconstruct(&self, t: f64, [force, torque]: [f64; 2], z: &mut Vec<f64>, q: &mut [f64]) {
+        z.clear();
+        for st in &self.state {
+            z.extend_from_slice(st.z.as_flattened());
+        }
+        self.recon.chunked_dots(z, 2 * LANES, q);
+        for (i, qi) in q.iter_mut().enumerate().take(self.n) {
+            *qi = *qi
+                + self.recon0[i]
+                + self.recon1[i] * t
+                + self.recon_g[0][i] * force
+                + self.recon_g[1][i] * torque;
+        }
+    }
+
+    /// whether the state is finite.
+    fn is_finite(&self) -> bool {
+        self.state
+            .iter()
+            .all(|s| s.u.iter().flatten().all(|x| x.is_finite()))
+    }
+}
+
+/// the spectral steps of `N` realizations (one [`SpectralStepper`] each, `N = 1` for one
+/// realization alone): the block loop lane by lane, the forms and the bit inputs in the lanes
+/// of `R`.
+pub struct SpectralBatch<R, const N: usize> {
+    lanes: [SpectralStepper; N],
+    row_input: [[R; 2]; ROWS],
+    constant: [R; ROWS],
+    slope: [R; ROWS],
+    force: [[R; 2]; 3],
+    /// the forms of the current step, and the block loop's forms of the next one (lane by
+    /// lane, then packed).
+    value: [R; ROWS],
+    acc: [R; ROWS],
+    acc_lanes: [[f64; N]; ROWS],
+    out: [R; 3],
+    /// time of the current step.
+    t: f64,
+    /// whether `value` holds the displacement forms of the current step, and whether the
+    /// next one needs them (the block loop computes the first 2 or all [`ROWS`] forms).
+    observed: bool,
+    observe_next: bool,
+    schedule: Schedule,
+    /// the step after the current one and its phase `% schedule.every`.
+    next: usize,
+    next_phase: usize,
+    /// the bit force and torque of the last step (not yet added to `u`).
+    last: [R; 2],
+    kernel: Kernel,
+    scratch: Vec<f64>,
+}
+
+impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
+    /// the batch of `lanes` (built with the same schedule and kernel).
+    pub fn new(lanes: [SpectralStepper; N]) -> Self {
+        let pack =
+            |f: &dyn Fn(&SpectralStepper) -> f64| R::pack(std::array::from_fn(|l| f(&lanes[l])));
+        let rows = |f: &dyn Fn(&SpectralStepper, usize) -> f64| -> [R; ROWS] {
+            std::array::from_fn(|r| pack(&|s| f(s, r)))
+        };
+        let (schedule, kernel) = (lanes[0].schedule, lanes[0].kernel);
+        Self {
+            row_input: std::array::from_fn(|r| {
+                [pack(&|s| s.row_input[r][0]), pack(&|s| s.row_input[r][1])]
+            }),
+            constant: rows(&|s, r| s.constant[r]),
+            slope: rows(&|s, r| s.slope[r]),
+            force: std::array::from_fn(|k| [pack(&|s| s.force[k][0]), pack(&|s| s.force[k][1])]),
+            value: rows(&|s, r| s.value[r]),
+            acc: [R::splat(0.0); ROWS],
+            acc_lanes: [[0.0; N]; ROWS],
+            out: [R::splat(0.0); 3],
             t: 0.0,
             observed: true,
             observe_next: true,
             schedule,
             next: 1,
             next_phase: 1 % schedule.every,
-            last: [0.0; 2],
+            last: [R::splat(0.0); 2],
             kernel,
-        })
+            scratch: Vec::new(),
+            lanes,
+        }
     }
 
-    /// `z = u + g_f f + g_t t_b`, `u = B z + c_0 + c_1 t` and the first `R` forms on `u`:
-    /// one pass over the blocks per step.
+    /// `z = u + g_f f + g_t t_b`, `u = B z + c_0 + c_1 t` and the first `F` forms on `u` in
+    /// the lanes of `live`: one pass over the blocks per step and lane.
     #[inline(always)]
-    fn advance_blocks<const R: usize>(&mut self, t: f64) {
-        let acc = blocks::advance::<R>(self.kernel, &self.coef, &mut self.state, self.last, t);
-        self.acc[..R].copy_from_slice(&acc);
+    fn advance_blocks<const F: usize>(&mut self, t: f64, live: Mask) {
+        for (l, s) in self.lanes.iter_mut().enumerate() {
+            if (live >> l) & 1 != 0 {
+                let last = [self.last[0].lane(l), self.last[1].lane(l)];
+                let acc = blocks::advance::<F>(self.kernel, &s.coef, &mut s.state, last, t);
+                for (a, x) in self.acc_lanes.iter_mut().zip(acc) {
+                    a[l] = x;
+                }
+            }
+        }
+        for r in 0..F {
+            self.acc[r] = R::pack(self.acc_lanes[r]);
+        }
     }
 }
 
-impl Stepper for SpectralStepper {
+impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
     #[inline(always)]
-    fn advance(&mut self, t: f64) {
+    fn advance(&mut self, t: f64, live: Mask) {
         // u = B z + c_0 + c_1 t (the next predictor without this step's bit forces) and the
         // forms on it: only needed at the end of this step's bit solve, so the two overlap.
         // the displacement forms only when the next step is observed.
@@ -326,15 +429,15 @@ impl Stepper for SpectralStepper {
         }
         self.observe_next = in_window || (sc.history && self.next_phase == 0);
         if self.observe_next {
-            self.advance_blocks::<ROWS>(t);
+            self.advance_blocks::<ROWS>(t, live);
         } else {
-            self.advance_blocks::<2>(t);
+            self.advance_blocks::<2>(t, live);
         }
     }
 
     #[inline(always)]
-    fn y_lin(&self) -> [f64; 2] {
-        let t = self.t;
+    fn y_lin(&self) -> [R; 2] {
+        let t = R::splat(self.t);
         [
             self.value[0] + self.constant[0] + self.slope[0] * t,
             self.value[1] + self.constant[1] + self.slope[1] * t,
@@ -342,34 +445,29 @@ impl Stepper for SpectralStepper {
     }
 
     #[inline(always)]
-    fn correct(&mut self, force: f64, torque: f64, q: Option<&mut [f64]>) {
-        let t = self.t;
-        if !self.observed {
-            self.out = [f64::NAN; 3];
-        }
-        for k in (0..3).filter(|_| self.observed) {
-            self.out[k] = self.value[2 + k]
-                + self.constant[2 + k]
-                + self.slope[2 + k] * t
-                + self.force[k][0] * force
-                + self.force[k][1] * torque;
+    fn correct(&mut self, forces: [R; 2], live: Mask, q: Option<&mut [Vec<f64>; N]>) {
+        let t = R::splat(self.t);
+        let [force, torque] = forces;
+        if self.observed {
+            for k in 0..3 {
+                self.out[k] = self.value[2 + k]
+                    + self.constant[2 + k]
+                    + self.slope[2 + k] * t
+                    + self.force[k][0] * force
+                    + self.force[k][1] * torque;
+            }
+        } else {
+            self.out = [R::splat(f64::NAN); 3];
         }
         if let Some(q) = q {
-            let nb = self.state.len() * LANES;
-            for (i, qi) in q.iter_mut().enumerate().take(self.n) {
-                let row = &self.recon[i * 2 * nb..(i + 1) * 2 * nb];
-                let mut s = 0.0;
-                for (w, st) in row.chunks_exact(2 * LANES).zip(&self.state) {
-                    s += crate::linalg::dot(w, st.z.as_flattened());
+            for (l, s) in self.lanes.iter().enumerate() {
+                if (live >> l) & 1 != 0 {
+                    let f = [force.lane(l), torque.lane(l)];
+                    s.reconstruct(self.t, f, &mut self.scratch, &mut q[l]);
                 }
-                *qi = s
-                    + self.recon0[i]
-                    + self.recon1[i] * t
-                    + self.recon_g[0][i] * force
-                    + self.recon_g[1][i] * torque;
             }
         }
-        self.last = [force, torque];
+        self.last = forces;
         for r in 0..ROWS {
             self.value[r] =
                 self.acc[r] + (self.row_input[r][0] * force + self.row_input[r][1] * torque);
@@ -378,13 +476,11 @@ impl Stepper for SpectralStepper {
     }
 
     #[inline(always)]
-    fn outputs(&self) -> [f64; 3] {
+    fn outputs(&self) -> [R; 3] {
         self.out
     }
 
-    fn is_finite(&self) -> bool {
-        self.state
-            .iter()
-            .all(|s| s.u.iter().flatten().all(|x| x.is_finite()))
+    fn is_finite(&self, l: usize) -> bool {
+        self.lanes[l].is_finite()
     }
 }

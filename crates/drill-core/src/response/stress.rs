@@ -3,15 +3,23 @@
 //! with Eq. 12-13 the Green-Lagrange strains reduce there to `ε_xx = u' + ½u'² + ½ r_0² θ'²`
 //! and `2 γ = r_0 θ'`, so Eq. 51-52 give `σ = k_f sqrt(σ_xx² + 3 τ²)`.
 
+use crate::kernels::lanes::Real;
 use crate::params::Params;
 
 /// von Mises stress at radius `r_0` (Appendix B with Eq. 12-13, SPEC 5):
 /// `σ_xx = E (u' + ½u'² + ½ r_0² θ'²)`, `τ = G r_0 θ'`, `σ = k_f sqrt(σ_xx² + 3 τ²)` (Pa).
 #[inline(always)]
 pub fn von_mises(strain: f64, twist: f64, r0: f64, e: f64, g: f64, kf: f64) -> f64 {
-    let sxx = e * (strain + 0.5 * strain * strain + 0.5 * r0 * r0 * twist * twist);
-    let tau = g * r0 * twist;
-    kf * (sxx * sxx + 3.0 * tau * tau).sqrt()
+    von_mises_of(strain, twist, [r0, e, g, kf])
+}
+
+/// [`von_mises`] lane by lane, with the constants `[r_0, E, G, k_f]` (the same arithmetic).
+#[inline(always)]
+pub fn von_mises_of<R: Real>(strain: R, twist: R, [r0, e, g, kf]: [f64; 4]) -> R {
+    let c = R::splat;
+    let sxx = c(e) * (strain + c(0.5) * strain * strain + c(0.5 * r0 * r0) * twist * twist);
+    let tau = c(g * r0) * twist;
+    c(kf) * (sxx * sxx + c(3.0) * tau * tau).sqrt()
 }
 
 /// the constants `[r_0, E, G, k_f]` of [`von_mises`] for `params`.

@@ -1,73 +1,116 @@
-//! the step-to-step bookkeeping of one realization besides its stepper: the bit velocities
-//! and forces, the history of the Newton guesses, the window's samples
-//! ([`super::metrics::Window`]) and the decimated histories.
+//! the step-to-step bookkeeping of a batch of `N` realizations besides their steppers: the
+//! bit velocities and forces, the history of the Newton guesses, the window's samples
+//! ([`super::metrics::Window`]) and the decimated histories. what every step does is computed
+//! for the `N` lanes at once in a [`Pack`] (the same arithmetic in each lane as for one
+//! realization alone); what only some steps do (the displacement norm, the histories) lane by
+//! lane.
 
 use super::metrics::{Metrics, Window};
-use super::stress::{stress_constants, von_mises};
+use super::stress::{stress_constants, von_mises_of};
 use super::{History, Record, Simulation};
-use crate::bitrock::Solved;
 use crate::error::{DrillError, Result};
+use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::modal::DynamicModel;
 use crate::newmark::Schedule;
 use crate::params::Params;
 use crate::run::{Run, Start};
 
-/// the bookkeeping of one realization (see the module doc).
-pub struct Tracker<'a> {
+/// the bookkeeping of `N` realizations that share their run settings (see the module doc).
+pub struct Tracker<'a, R, const N: usize> {
     params: &'a Params,
-    model: &'a DynamicModel,
+    models: [&'a DynamicModel; N],
     record: Record,
     dt: f64,
     steps: usize,
     schedule: Schedule,
     /// `[r_0, E, G, k_f]` of the von Mises stress.
     stress: [f64; 4],
+    /// the static strain of each lane's model.
+    static_strain: R,
     /// `step % every` of the current step.
     phase: usize,
-    y: [f64; 2],
-    f: [f64; 2],
+    y: [R; 2],
+    f: [R; 2],
     /// `y_{n-1}, .., y_{n-4}` at the start of step `n`.
-    past: [[f64; 2]; 4],
+    past: [[R; 2]; 4],
     /// `q_{n+1}` on the steps that need it (see [`Tracker::wants_q`]).
-    q: Vec<f64>,
-    hist: History,
-    window: Window,
-    norm_prev: Option<f64>,
+    q: [Vec<f64>; N],
+    hist: [History; N],
+    /// the window's samples of each lane; its extremes, sums and counts below, in lanes.
+    stress_samples: [Vec<f64>; N],
+    w_min: R,
+    w_max: R,
+    sum_force: R,
+    bounce: R,
+    stick: R,
+    u_t0: R,
+    u_t1: R,
+    norm_integral: [f64; N],
+    norm_prev: [Option<f64>; N],
+    /// the largest Newton iteration count of the full solves, and the lanes that took one
+    /// iteration (the iterate) at least once.
+    newton_max: [usize; N],
+    iterated: Mask,
+    scratch: Vec<f64>,
 }
 
-impl<'a> Tracker<'a> {
-    /// the bookkeeping of `run` from its start `s0` (recorded at `t = 0` when asked).
-    pub fn new(run: &Run<'a>, s0: &Start) -> Self {
-        let (params, model, rows) = (run.params, run.model, run.rows);
+/// `[a_0, a_1]` of `N` lanes as two packs.
+#[inline(always)]
+pub fn pack2<R: Pack<N>, const N: usize>(y: [[f64; 2]; N]) -> [R; 2] {
+    [
+        R::pack(std::array::from_fn(|l| y[l][0])),
+        R::pack(std::array::from_fn(|l| y[l][1])),
+    ]
+}
+
+impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
+    /// the bookkeeping of the lanes `runs` (the same settings, each with its model) from their
+    /// starts `s0` (recorded at `t = 0` when asked).
+    pub fn new(runs: [&Run<'a>; N], s0: [&Start; N]) -> Self {
+        let run = runs[0];
+        let params = run.params;
+        let models = std::array::from_fn(|l| runs[l].model);
         let schedule = run.schedule;
         let (i0, i1) = (schedule.first, schedule.last);
-        let q0 = &s0.state.q;
+        let y = pack2(std::array::from_fn(|l| s0[l].y));
         let mut tk = Self {
             params,
-            model,
+            models,
             record: run.record,
             dt: run.dt,
             steps: run.steps,
             schedule,
             stress: stress_constants(params),
+            static_strain: R::pack(std::array::from_fn(|l| models[l].static_strain)),
             phase: 0,
-            y: s0.y,
-            f: s0.forces,
-            past: [s0.y; 4],
-            q: vec![0.0; q0.len()],
-            hist: History::default(),
-            window: Window {
-                span: (i1 - i0) as f64 * run.dt,
-                stress: Vec::with_capacity(i1 - i0 + 1),
-                w_min: f64::INFINITY,
-                w_max: f64::NEG_INFINITY,
-                ..Window::default()
-            },
-            norm_prev: None,
+            y,
+            f: pack2(std::array::from_fn(|l| s0[l].forces)),
+            past: [y; 4],
+            q: std::array::from_fn(|l| vec![0.0; s0[l].state.q.len()]),
+            hist: std::array::from_fn(|_| History::default()),
+            stress_samples: std::array::from_fn(|_| Vec::with_capacity(i1 - i0 + 1)),
+            w_min: R::splat(f64::INFINITY),
+            w_max: R::splat(f64::NEG_INFINITY),
+            sum_force: R::splat(0.0),
+            bounce: R::splat(0.0),
+            stick: R::splat(0.0),
+            u_t0: R::splat(0.0),
+            u_t1: R::splat(0.0),
+            norm_integral: [0.0; N],
+            norm_prev: [None; N],
+            newton_max: [0; N],
+            iterated: 0,
+            scratch: Vec::new(),
         };
-        let out0 = [rows.bit_u.dot(q0), rows.strain.dot(q0), rows.twist.dot(q0)];
+        let out0: [[f64; 3]; N] = std::array::from_fn(|l| {
+            let (rows, q0) = (runs[l].rows, &s0[l].state.q);
+            [rows.bit_u.dot(q0), rows.strain.dot(q0), rows.twist.dot(q0)]
+        });
+        let out0: [R; 3] = std::array::from_fn(|k| R::pack(std::array::from_fn(|l| out0[l][k])));
         if tk.record != Record::Nothing {
-            tk.push(0.0, out0);
+            for l in 0..N {
+                tk.push(l, 0.0, out0);
+            }
         }
         if i0 == 0 {
             tk.sample(0, out0);
@@ -81,54 +124,54 @@ impl<'a> Tracker<'a> {
     }
 
     /// the bit velocities of the last step.
-    pub fn y(&self) -> [f64; 2] {
+    pub fn y(&self) -> [R; 2] {
         self.y
     }
 
     /// the von Mises stress (Pa) of the outputs `[bit_u · q, u' (dynamic), θ']`.
     #[inline(always)]
-    fn stress(&self, out: [f64; 3]) -> f64 {
-        let [r0, e, g, kf] = self.stress;
-        von_mises(self.model.static_strain + out[1], out[2], r0, e, g, kf)
+    fn stress(&self, out: [R; 3]) -> R {
+        von_mises_of(self.static_strain + out[1], out[2], self.stress)
     }
 
-    fn push(&mut self, t: f64, out: [f64; 3]) {
+    /// the decimated histories of lane `l` at `t`.
+    fn push(&mut self, l: usize, t: f64, out: [R; 3]) {
         let (y, f) = (self.y, self.f);
-        let bit_u = self.model.static_bit_displacement + out[0];
-        let sigma = self.stress(out);
-        let h = &mut self.hist;
+        let bit_u = self.models[l].static_bit_displacement + out[0].lane(l);
+        let sigma = self.stress(out).lane(l);
+        let h = &mut self.hist[l];
         h.time.push(t);
-        h.bit_speed.push(y[1]);
+        h.bit_speed.push(y[1].lane(l));
         if self.record == Record::All {
             h.bit_displacement.push(bit_u);
-            h.rate_of_penetration.push(y[0]);
-            h.weight_on_bit.push(f[0]);
-            h.torque_on_bit.push(f[1]);
+            h.rate_of_penetration.push(y[0].lane(l));
+            h.weight_on_bit.push(f[0].lane(l));
+            h.torque_on_bit.push(f[1].lane(l));
             h.von_mises_stress.push(sigma);
         }
     }
 
     /// the window's samples at step `i`.
     #[inline(always)]
-    fn sample(&mut self, i: usize, out: [f64; 3]) {
+    fn sample(&mut self, i: usize, out: [R; 3]) {
         let (y, ff) = (self.y, self.f[0]);
         let sigma = self.stress(out);
-        let w = &mut self.window;
-        w.stress.push(sigma);
-        w.w_min = w.w_min.min(y[1]);
-        w.w_max = w.w_max.max(y[1]);
-        w.sum_force += ff;
-        if y[0] < 0.0 || ff > 0.0 {
-            w.bounce += 1;
+        for (l, s) in self.stress_samples.iter_mut().enumerate() {
+            s.push(sigma.lane(l));
         }
-        if y[1].abs() < 0.1 {
-            w.stick += 1;
-        }
+        self.w_min = Real::min(self.w_min, y[1]);
+        self.w_max = Real::max(self.w_max, y[1]);
+        self.sum_force = self.sum_force + ff;
+        let (zero, one) = (R::splat(0.0), R::splat(1.0));
+        let bounce = y[0].lt(zero) | zero.lt(ff);
+        self.bounce = self.bounce + R::select(bounce, one, zero);
+        let stick = y[1].abs().lt(R::splat(0.1));
+        self.stick = self.stick + R::select(stick, one, zero);
         if i == self.schedule.first {
-            w.u_t0 = out[0];
+            self.u_t0 = out[0];
         }
         if i == self.schedule.last {
-            w.u_t1 = out[0];
+            self.u_t1 = out[0];
         }
     }
 
@@ -147,70 +190,108 @@ impl<'a> Tracker<'a> {
     /// every step). it does not depend on this step's solve, so the law, its jacobian and the
     /// Newton matrix there are computed while this step runs.
     #[inline(always)]
-    pub fn next_guess(&self) -> [f64; 2] {
+    pub fn next_guess(&self) -> [R; 2] {
         let p = &self.past;
-        let cubic = |k: usize| 10.0 * p[0][k] - 20.0 * p[1][k] + 15.0 * p[2][k] - 4.0 * p[3][k];
+        let c = R::splat;
+        let cubic =
+            |k: usize| c(10.0) * p[0][k] - c(20.0) * p[1][k] + c(15.0) * p[2][k] - c(4.0) * p[3][k];
         [cubic(0), cubic(1)]
     }
 
-    /// records the bit solve of this step.
+    /// records the bit solves of this step: `y` and the forces in every lane, the lanes that
+    /// took the iterate, and `full[l]` the iteration count of lane `l` where it took the full
+    /// solve.
     #[inline(always)]
-    pub fn solved(&mut self, s: &Solved) {
-        let w = &mut self.window;
-        w.newton_iterations_max = w.newton_iterations_max.max(s.iterations);
-        self.past = [s.y, self.past[0], self.past[1], self.past[2]];
-        self.y = s.y;
-        self.f = [s.forces.force, s.forces.torque];
+    pub fn solved(&mut self, y: [R; 2], f: [R; 2], iterate: Mask, full: &[Option<usize>; N]) {
+        self.iterated |= iterate;
+        for (m, it) in self.newton_max.iter_mut().zip(full) {
+            if let Some(it) = it {
+                *m = (*m).max(*it);
+            }
+        }
+        self.past = [y, self.past[0], self.past[1], self.past[2]];
+        self.y = y;
+        self.f = f;
     }
 
-    /// the buffer for `q_{n+1}` when `step` needs it (the displacement norm, on the window's
-    /// checkpoints).
+    /// whether `step` needs `q_{n+1}` (the displacement norm, on the window's checkpoints).
     #[inline(always)]
-    pub fn wants_q(&mut self, step: usize) -> Option<&mut [f64]> {
+    pub fn wants_q(&self, step: usize) -> bool {
         let s = &self.schedule;
-        (self.phase == 0 && step >= s.first && step <= s.last).then_some(&mut self.q[..])
+        self.phase == 0 && step >= s.first && step <= s.last
     }
 
-    /// ends `step` at time `t` with the stepper's outputs (and `q` when [`Tracker::wants_q`]).
+    /// the buffers of `q_{n+1}`, one per lane.
+    #[inline(always)]
+    pub fn q_buffers(&mut self) -> &mut [Vec<f64>; N] {
+        &mut self.q
+    }
+
+    /// ends `step` at time `t` with the steppers' outputs (and `q` when [`Tracker::wants_q`])
+    /// in the lanes of `live`; the lanes whose state is not finite (`finite(l)` false, at the
+    /// checkpoints) are returned with their error.
     #[inline(always)]
     pub fn end(
         &mut self,
         step: usize,
         t: f64,
-        out: [f64; 3],
-        finite: impl FnOnce() -> bool,
-    ) -> Result<()> {
+        out: [R; 3],
+        live: Mask,
+        finite: impl Fn(usize) -> bool,
+        failed: &mut [Option<DrillError>; N],
+    ) -> Mask {
         let in_window = step >= self.schedule.first && step <= self.schedule.last;
         if in_window {
             self.sample(step, out);
         }
+        let mut stopped = 0;
         if self.phase == 0 {
-            if !(self.y[0].is_finite() && self.y[1].is_finite() && finite()) {
-                return Err(DrillError::NonFinite {
-                    step,
-                    time: t,
-                    what: "state".into(),
-                });
-            }
-            if in_window {
-                let nrm = self.model.displacement_norm(&self.q, t);
-                if let Some(p) = self.norm_prev {
-                    self.window.norm_integral +=
-                        0.5 * (p + nrm) * self.schedule.every as f64 * self.dt;
+            let y_finite = self.y[0].finite() & self.y[1].finite();
+            for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
+                if (y_finite >> l) & 1 == 0 || !finite(l) {
+                    failed[l] = Some(DrillError::NonFinite {
+                        step,
+                        time: t,
+                        what: "state".into(),
+                    });
+                    stopped |= 1 << l;
+                    continue;
                 }
-                self.norm_prev = Some(nrm);
-            }
-            if self.record != Record::Nothing {
-                self.push(t, out);
+                if in_window {
+                    let nrm =
+                        self.models[l].displacement_norm_with(&self.q[l], t, &mut self.scratch);
+                    if let Some(p) = self.norm_prev[l] {
+                        self.norm_integral[l] +=
+                            0.5 * (p + nrm) * self.schedule.every as f64 * self.dt;
+                    }
+                    self.norm_prev[l] = Some(nrm);
+                }
+                if self.record != Record::Nothing {
+                    self.push(l, t, out);
+                }
             }
         }
-        Ok(())
+        stopped
     }
 
-    /// the metrics of the run; `wall_time_s` (s) is the time spent on it.
-    pub fn finish(self, wall_time_s: f64) -> Result<Simulation> {
-        let metrics =
-            Metrics::of_window(&self.window, self.params, self.model.omega_top, wall_time_s);
+    /// the metrics of lane `l`; `wall_time_s` (s) is the time spent on it.
+    fn finish_lane(&mut self, l: usize, wall_time_s: f64) -> Result<Simulation> {
+        let newton_iterations_max = self.newton_max[l].max(((self.iterated >> l) & 1) as usize);
+        let window = Window {
+            span: (self.schedule.last - self.schedule.first) as f64 * self.dt,
+            u_t0: self.u_t0.lane(l),
+            u_t1: self.u_t1.lane(l),
+            stress: std::mem::take(&mut self.stress_samples[l]),
+            w_min: self.w_min.lane(l),
+            w_max: self.w_max.lane(l),
+            sum_force: self.sum_force.lane(l),
+            bounce: self.bounce.lane(l) as usize,
+            stick: self.stick.lane(l) as usize,
+            norm_integral: self.norm_integral[l],
+            newton_iterations_max,
+        };
+        let model = self.models[l];
+        let metrics = Metrics::of_window(&window, self.params, model.omega_top, wall_time_s);
         if !(metrics.rate_of_penetration.is_finite() && metrics.von_mises_max.is_finite()) {
             return Err(DrillError::NonFinite {
                 step: self.steps,
@@ -220,7 +301,20 @@ impl<'a> Tracker<'a> {
         }
         Ok(Simulation {
             metrics,
-            history: self.hist,
+            history: std::mem::take(&mut self.hist[l]),
+        })
+    }
+
+    /// the results of the lanes, those of `failed` with their error; `wall_time_s` (s) is
+    /// each lane's share of the batch's time.
+    pub fn finish(
+        mut self,
+        wall_time_s: f64,
+        mut failed: [Option<DrillError>; N],
+    ) -> [Result<Simulation>; N] {
+        std::array::from_fn(|l| match failed[l].take() {
+            Some(e) => Err(e),
+            None => self.finish_lane(l, wall_time_s),
         })
     }
 }

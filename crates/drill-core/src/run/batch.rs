@@ -1,5 +1,6 @@
-//! a batch of [`BATCH`] realizations integrated together by the one time loop, the first
-//! Newton iteration of their bit solves lane by lane ([`crate::kernels::lanes::F64x4`]).
+//! batches of realizations integrated together by the one time loop: eight (or four) lanes
+//! of a [`crate::kernels::lanes::Lanes`] pack, each lane one realization with its own
+//! spectral stepper ([`crate::newmark::SpectralBatch`]).
 
 use std::sync::atomic::AtomicBool;
 
@@ -8,21 +9,22 @@ use super::time_loop::{Lane, TimeLoop};
 use super::{run_with, Record, RunOptions, Simulation};
 use crate::bitrock::BitRock;
 use crate::error::Result;
-use crate::kernels::lanes::F64x4;
+use crate::kernels::lanes::{Lanes, Pack};
 use crate::kernels::{self, Kernel};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::SpectralStepper;
+use crate::newmark::{SpectralBatch, SpectralStepper};
 use crate::params::Params;
 use crate::uncertainty::Germs;
 
-/// the realizations of a batch: one [`F64x4`] lane each.
+/// the realizations of a batch of four: one lane each (a batch of eight with
+/// [`Kernel::batch`]).
 pub const BATCH: usize = 4;
 
-/// integrates the realizations of `model` with each of `germs` (recording `records`), four
-/// at a time in the lanes of one loop when every one of them takes the spectral step and the
-/// random law is on in all or in none; one after the other otherwise. either way each
-/// realization gives the same bits as [`super::run`] with the same kernel, and a realization
-/// that fails does not stop the others.
+/// integrates the realizations of `model` with each of `germs` (recording `records`), in
+/// groups of [`Kernel::batch`] (then four) in the lanes of one loop when every one of them
+/// takes the spectral step and the random law is on in all or in none of a group; one after
+/// the other otherwise. either way each realization gives the same bits as [`super::run`]
+/// with the same kernel, and a realization that fails does not stop the others.
 pub fn run_batch(
     params: &Params,
     model: &DynamicModel,
@@ -31,12 +33,12 @@ pub fn run_batch(
     cancel: Option<&AtomicBool>,
 ) -> Vec<Result<Simulation>> {
     match kernels::active() {
-        Ok(kernel) => run_batch_with(params, model, germs, records, cancel, kernel),
+        Ok(kernel) => run_batch_with(params, model, germs, records, cancel, kernel, None),
         Err(e) => germs.iter().map(|_| Err(e.clone())).collect(),
     }
 }
 
-/// [`run_batch`] with `kernel`.
+/// [`run_batch`] with `kernel`, in groups of at most `lanes` (`None`: [`Kernel::batch`]).
 pub(crate) fn run_batch_with(
     params: &Params,
     model: &DynamicModel,
@@ -44,57 +46,83 @@ pub(crate) fn run_batch_with(
     records: &[Record],
     cancel: Option<&AtomicBool>,
     kernel: Kernel,
+    lanes: Option<usize>,
 ) -> Vec<Result<Simulation>> {
     assert_eq!(germs.len(), records.len(), "one record per realization");
-    let options = RunOptions {
-        kernel: Some(kernel),
-        ..RunOptions::default()
-    };
-    let one_by_one = || {
-        germs
-            .iter()
-            .zip(records)
-            .map(|(g, &r)| run_with(params, model, g, r, cancel, options))
-            .collect()
-    };
+    let widest = lanes.unwrap_or_else(|| kernel.batch());
+    let mut out = Vec::with_capacity(germs.len());
+    let mut i = 0;
+    while i < germs.len() {
+        let rest = germs.len() - i;
+        let n = if rest >= 8 && widest >= 8 {
+            8
+        } else if rest >= BATCH && widest >= BATCH {
+            BATCH
+        } else {
+            1
+        };
+        let (g, r) = (&germs[i..i + n], &records[i..i + n]);
+        let together = match n {
+            8 => group::<Lanes<8>, 8>(params, model, g, r, cancel, kernel).map(Vec::from),
+            BATCH => {
+                group::<Lanes<BATCH>, BATCH>(params, model, g, r, cancel, kernel).map(Vec::from)
+            }
+            _ => None,
+        };
+        out.extend(together.unwrap_or_else(|| {
+            let options = RunOptions {
+                kernel: Some(kernel),
+                ..RunOptions::default()
+            };
+            g.iter()
+                .zip(r)
+                .map(|(g, &r)| run_with(params, model, g, r, cancel, options))
+                .collect()
+        }));
+        i += n;
+    }
+    out
+}
+
+/// the `N` realizations of `germs` in the lanes of one loop, or `None` when they cannot run
+/// together (a dense step, a law random in some only, or the full-order model).
+fn group<R: Pack<N>, const N: usize>(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &[Germs],
+    records: &[Record],
+    cancel: Option<&AtomicBool>,
+    kernel: Kernel,
+) -> Option<[Result<Simulation>; N]> {
     let uniform_law =
         germs.iter().all(|g| g.bit_rock.is_some()) || germs.iter().all(|g| g.bit_rock.is_none());
-    if germs.len() != BATCH || !uniform_law {
-        return one_by_one();
-    }
     let Structure::Modal { omega, rigid, .. } = &model.structure else {
-        return one_by_one();
+        return None;
     };
+    if !uniform_law {
+        return None;
+    }
     let dt = params.integration.time_step;
     let rows = output_rows(model);
-    let lane = |g: &Germs, record: Record| -> Option<Lane<SpectralStepper>> {
+    let lane = |g: &Germs, record: Record| -> Option<(Lane, SpectralStepper)> {
         let law = BitRock::new(&params.bit_rock, g.bit_rock);
         let sys = dense_system(model, omega, *rigid, g, dt).ok()?;
         let s0 = Start::new(model, &sys, &law);
         let run = Run::new(params, model, &rows, record, cancel);
         let stepper = SpectralStepper::new(&sys, &run.drive(), &s0.state, kernel).ok()?;
         let solver = bit_solver(params, model, &sys, law);
-        Some(Lane {
-            run,
-            stepper,
-            solver,
-            s0,
-        })
+        Some((Lane { run, solver, s0 }, stepper))
     };
-    let lanes: Option<Vec<Lane<SpectralStepper>>> = germs
+    let built: Vec<(Lane, SpectralStepper)> = germs
         .iter()
         .zip(records)
         .map(|(g, &r)| lane(g, r))
-        .collect();
-    let Some(lanes) = lanes else {
-        return one_by_one();
-    };
-    let Ok(mut lanes) = <[Lane<SpectralStepper>; BATCH]>::try_from(lanes) else {
-        unreachable!("BATCH lanes")
-    };
-    kernels::dispatch(
+        .collect::<Option<_>>()?;
+    let (lanes, steppers): (Vec<Lane>, Vec<SpectralStepper>) = built.into_iter().unzip();
+    let lanes: [Lane; N] = lanes.try_into().ok()?;
+    let mut batch = SpectralBatch::<R, N>::new(steppers.try_into().ok()?);
+    Some(kernels::dispatch(
         kernel,
-        TimeLoop::<SpectralStepper, F64x4, BATCH>::new(&mut lanes),
-    )
-    .into()
+        TimeLoop::<_, R, N>::new(&lanes, &mut batch),
+    ))
 }

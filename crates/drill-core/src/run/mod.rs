@@ -21,7 +21,7 @@ use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::{self, Kernel};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::{NewmarkStepper, SpectralStepper, Stepper};
+use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers};
 use crate::params::Params;
 pub use crate::response::{History, Record, Simulation};
 use crate::uncertainty::Germs;
@@ -95,50 +95,27 @@ pub fn run_with(
             let s0 = Start::new(model, &sys, &law);
             if options.form == StepForm::Auto {
                 if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
-                    return alone(
-                        kernel,
-                        Lane {
-                            run,
-                            stepper,
-                            solver,
-                            s0,
-                        },
-                    );
+                    let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
+                    return alone(kernel, Lane { run, solver, s0 }, &mut batch);
                 }
             }
             let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(
-                kernel,
-                Lane {
-                    run,
-                    stepper,
-                    solver,
-                    s0,
-                },
-            )
+            alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
         }
         Structure::Full { .. } => {
             let sys = tri_system(model, germs, dt)?;
             let solver = bit_solver(params, model, &sys, law);
             let s0 = Start::new(model, &sys, &law);
             let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(
-                kernel,
-                Lane {
-                    run,
-                    stepper,
-                    solver,
-                    s0,
-                },
-            )
+            alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
         }
     }
 }
 
 /// the time loop of one realization: a batch of one lane.
-fn alone<S: Stepper>(kernel: Kernel, lane: Lane<S>) -> Result<Simulation> {
-    let mut lanes = [lane];
-    let [result] = kernels::dispatch(kernel, TimeLoop::<S, f64, 1>::new(&mut lanes));
+fn alone<B: Batch<f64, 1>>(kernel: Kernel, lane: Lane, batch: &mut B) -> Result<Simulation> {
+    let lanes = [lane];
+    let [result] = kernels::dispatch(kernel, TimeLoop::<_, f64, 1>::new(&lanes, batch));
     result
 }
 

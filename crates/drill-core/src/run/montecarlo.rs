@@ -6,7 +6,7 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use rayon::prelude::*;
 
 use super::batch::run_batch_with;
-use super::{run_with, Record, RunOptions, Simulation, BATCH};
+use super::{run_with, Record, RunOptions, Simulation};
 use crate::error::{DrillError, Result};
 use crate::kernels::Kernel;
 use crate::modal::{DynamicModel, Structure};
@@ -30,9 +30,11 @@ pub struct McOptions {
     pub threads: Option<usize>,
     /// keep the decimated bit speed of the first `keep_bit_speed` realizations.
     pub keep_bit_speed: usize,
-    /// integrate realizations four at a time ([`super::run_batch`]; the results are the same
+    /// integrate realizations in batches ([`super::run_batch`]; the results are the same
     /// bits either way, only the time differs).
     pub batch: bool,
+    /// the widest batch (`None`: [`Kernel::batch`]; 4 for batches of four only).
+    pub lanes: Option<usize>,
     /// the kernel of every realization; `None`: [`crate::kernels::active`] at the start.
     pub kernel: Option<Kernel>,
 }
@@ -47,6 +49,7 @@ impl McOptions {
             threads,
             keep_bit_speed: 0,
             batch: true,
+            lanes: None,
             kernel: None,
         }
     }
@@ -113,11 +116,12 @@ pub fn run_monte_carlo(
             (model.n, 0)
         }
     };
-    // realizations `first + i` for `i` in `b BATCH .. (b + 1) BATCH`, integrated together
-    // (the same bits as one by one). batches are fixed by the realization index, never by
-    // the thread, and each realization keeps its own stream.
+    // realizations `first + i` for `i` in `b B .. (b + 1) B`, integrated together (the same
+    // bits as one by one), `B` the widest batch of the kernel. batches are fixed by the
+    // realization index, never by the thread, and each realization keeps its own stream.
+    let width = opts.lanes.unwrap_or_else(|| kernel.batch()).max(1);
     let batch = |b: usize| -> Vec<Outcome> {
-        let range = b * BATCH..((b + 1) * BATCH).min(opts.count);
+        let range = b * width..((b + 1) * width).min(opts.count);
         let len = range.len();
         if cancel.load(Ordering::Relaxed) {
             return (0..len)
@@ -134,7 +138,15 @@ pub fn run_monte_carlo(
             .collect();
         let out: Vec<Result<Simulation>> = if opts.batch && drawn.iter().all(|g| g.is_ok()) {
             let germs: Vec<Germs> = drawn.into_iter().map(|g| g.expect("checked")).collect();
-            run_batch_with(params, &model, &germs, &records, Some(cancel), kernel)
+            run_batch_with(
+                params,
+                &model,
+                &germs,
+                &records,
+                Some(cancel),
+                kernel,
+                Some(width),
+            )
         } else {
             drawn
                 .into_iter()
@@ -156,7 +168,7 @@ pub fn run_monte_carlo(
             })
             .collect()
     };
-    let batches = opts.count.div_ceil(BATCH);
+    let batches = opts.count.div_ceil(width);
     let all: Vec<Outcome> = pool
         .install(|| (0..batches).into_par_iter().map(batch).collect::<Vec<_>>())
         .into_iter()
