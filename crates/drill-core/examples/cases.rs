@@ -1,5 +1,5 @@
 //! wall time of the cases of the speed targets (issue 13 part 2), one line per case:
-//! `cargo run --release --example cases -- CASE [count] [threads] [repeats]`
+//! `cargo run --release --example cases -- CASE [count] [threads] [repeats] [lanes]`
 //!
 //! cases: `paper` (13-mode Monte Carlo, every dispersion), `default` (19 modes), `full` (one
 //! deterministic full-order run), `fullmc` (full-order Monte Carlo, bit-rock law only), `big`
@@ -35,6 +35,8 @@ fn main() {
     let count: usize = a.get(2).map_or(16, |s| s.parse().unwrap());
     let threads: usize = a.get(3).map_or(1, |s| s.parse().unwrap());
     let repeats: usize = a.get(4).map_or(1, |s| s.parse().unwrap());
+    // the widest batch (default: the kernel's).
+    let lanes: Option<usize> = a.get(5).map(|s| s.parse().unwrap());
     let p = params(&case);
     let (rpm, wob) = (100.0, 100e3);
     for _ in 0..repeats {
@@ -46,7 +48,8 @@ fn main() {
                 }
             }
             _ => {
-                let opts = McOptions::new(0, count, 2010, Some(threads));
+                let mut opts = McOptions::new(0, count, 2010, Some(threads));
+                opts.lanes = lanes;
                 let out = run_monte_carlo(
                     &p,
                     rpm,

@@ -5,6 +5,7 @@ use faer::linalg::solvers::DenseSolveCore;
 use faer::{Mat, Side};
 
 use crate::error::{DrillError, Result};
+use crate::kernels::lanes::Real;
 
 /// symmetric tridiagonal matrix: `diag[i] = A_ii`, `off[i] = A_{i,i+1} = A_{i+1,i}`.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,8 +129,9 @@ impl TriSym {
 /// `L D Lᵀ` factor of a symmetric tridiagonal matrix (unit lower bidiagonal `L`).
 #[derive(Debug, Clone)]
 pub struct TriLdl {
-    l: Vec<f64>,
-    dinv: Vec<f64>,
+    /// the subdiagonal of `L` and the inverse of `D`.
+    pub l: Vec<f64>,
+    pub dinv: Vec<f64>,
 }
 
 impl TriLdl {
@@ -255,6 +257,27 @@ pub fn dot(a: &[f64], b: &[f64]) -> f64 {
     let mut tail = 0.0;
     for (x, y) in ra.iter().zip(rb) {
         tail += x * y;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
+/// [`dot`] of a row of coefficients and a vector of lanes (the same sums, lane by lane).
+#[inline(always)]
+pub fn dot_of<R: Real>(a: &[f64], b: &[R]) -> R {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [R::splat(0.0); 4];
+    let ca = a.chunks_exact(4);
+    let cb = b.chunks_exact(4);
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] = acc[k] + R::splat(x[k]) * y[k];
+        }
+    }
+    let mut tail = R::splat(0.0);
+    for (x, y) in ra.iter().zip(rb) {
+        tail = tail + R::splat(*x) * *y;
     }
     (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }

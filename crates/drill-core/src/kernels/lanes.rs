@@ -57,6 +57,20 @@ pub trait Real:
 pub trait Pack<const N: usize>: Real {
     fn pack(lanes: [f64; N]) -> Self;
     fn unpack(self) -> [f64; N];
+
+    /// marks the body of a loop over packs (over the DOFs of a batch): with several lanes
+    /// its operations are vector instructions on one pack at a time, so the loop itself
+    /// must not be vectorized across packs (the compiler would gather the lanes of eight
+    /// packs instead); with one lane it may be.
+    #[inline(always)]
+    fn pack_loop() {
+        #[cfg(any(target_arch = "x86_64", target_arch = "aarch64"))]
+        if N > 1 {
+            // SAFETY: an empty instruction sequence that touches no memory, stack or flags;
+            // it only keeps the loop vectorizer away from the loop that contains it.
+            unsafe { std::arch::asm!("", options(nomem, nostack, preserves_flags)) }
+        }
+    }
 }
 
 impl Pack<1> for f64 {

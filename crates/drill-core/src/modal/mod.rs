@@ -13,6 +13,7 @@ pub mod reduced;
 use crate::error::Result;
 use crate::fem::FeModel;
 use crate::kernels::forms::RowGroups;
+use crate::kernels::lanes::Real;
 use crate::linalg::TriSym;
 use crate::params::{Basis, ModelKind, Params};
 use crate::rpm_to_rad_s;
@@ -48,6 +49,21 @@ impl Row {
             crate::linalg::dot(&self.val, x)
         } else {
             self.idx.iter().zip(&self.val).map(|(&i, v)| v * x[i]).sum()
+        }
+    }
+
+    /// [`Row::dot`] lane by lane (the same sums).
+    #[inline(always)]
+    pub fn dot_of<R: Real>(&self, x: &[R]) -> R {
+        if self.idx.len() == x.len() {
+            crate::linalg::dot_of(&self.val, x)
+        } else {
+            // the sum of an iterator starts from -0.0.
+            let mut s = R::splat(-0.0);
+            for (&i, &v) in self.idx.iter().zip(&self.val) {
+                s = s + R::splat(v) * x[i];
+            }
+            s
         }
     }
 

@@ -15,10 +15,12 @@
 pub mod block_form;
 pub mod dense;
 pub mod spectral;
+pub mod tri_lanes;
 pub mod tridiag;
 
 pub use dense::DenseSystem;
 pub use spectral::{SpectralBatch, SpectralStepper};
+pub use tri_lanes::TriBatch;
 pub use tridiag::TriSystem;
 
 use crate::kernels::lanes::{Mask, Pack};

@@ -9,29 +9,29 @@ use crate::modal::{Observations, Row};
 
 /// one field of the full-order model with its factorised step and mass matrices.
 #[derive(Debug, Clone)]
-struct TriBlock {
-    offset: usize,
-    m: TriSym,
-    c: TriSym,
-    k: TriSym,
-    s: TriLdl,
+pub(super) struct TriBlock {
+    pub(super) offset: usize,
+    pub(super) m: TriSym,
+    pub(super) c: TriSym,
+    pub(super) k: TriSym,
+    pub(super) s: TriLdl,
     mf: TriLdl,
 }
 
 /// full-order system: two tridiagonal fields (axial, torsional), `O(n)` per step.
 #[derive(Debug, Clone)]
 pub struct TriSystem {
-    n: usize,
-    blocks: [TriBlock; 2],
+    pub(super) n: usize,
+    pub(super) blocks: [TriBlock; 2],
     load: Vec<f64>,
-    top: Option<usize>,
+    pub(super) top: Option<usize>,
     /// `z = S⁻¹ e_top` and `e_top · z`; `z_m`, `b z_m` for the mass matrix.
-    z: Vec<f64>,
-    bz: f64,
+    pub(super) z: Vec<f64>,
+    pub(super) bz: f64,
     zm: Vec<f64>,
     bzm: f64,
-    bq: f64,
-    g: [Vec<f64>; 2],
+    pub(super) bq: f64,
+    pub(super) g: [Vec<f64>; 2],
 }
 
 impl TriSystem {

@@ -1,10 +1,11 @@
 //! batches of realizations integrated together by the one time loop: eight (or four) lanes
 //! of a [`crate::kernels::lanes::Lanes`] pack, each lane one realization with its own
-//! spectral stepper ([`crate::newmark::SpectralBatch`]).
+//! spectral stepper ([`crate::newmark::SpectralBatch`]), or, for the full-order model, one
+//! tridiagonal system stepped in every lane ([`crate::newmark::TriBatch`]).
 
 use std::sync::atomic::AtomicBool;
 
-use super::setup::{bit_solver, dense_system, output_rows, Run, Start};
+use super::setup::{bit_solver, dense_system, output_rows, tri_system, Run, Start};
 use super::time_loop::{Lane, TimeLoop};
 use super::{run_with, Record, RunOptions, Simulation};
 use crate::bitrock::BitRock;
@@ -12,7 +13,7 @@ use crate::error::Result;
 use crate::kernels::lanes::{Lanes, Pack};
 use crate::kernels::{self, Kernel};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::{SpectralBatch, SpectralStepper};
+use crate::newmark::{SpectralBatch, SpectralStepper, TriBatch};
 use crate::params::Params;
 use crate::uncertainty::Germs;
 
@@ -85,7 +86,8 @@ pub(crate) fn run_batch_with(
 }
 
 /// the `N` realizations of `germs` in the lanes of one loop, or `None` when they cannot run
-/// together (a dense step, a law random in some only, or the full-order model).
+/// together (a dense step, a law random in some only, structural germs on the full-order
+/// model).
 fn group<R: Pack<N>, const N: usize>(
     params: &Params,
     model: &DynamicModel,
@@ -96,14 +98,39 @@ fn group<R: Pack<N>, const N: usize>(
 ) -> Option<[Result<Simulation>; N]> {
     let uniform_law =
         germs.iter().all(|g| g.bit_rock.is_some()) || germs.iter().all(|g| g.bit_rock.is_none());
-    let Structure::Modal { omega, rigid, .. } = &model.structure else {
-        return None;
-    };
     if !uniform_law {
         return None;
     }
     let dt = params.integration.time_step;
     let rows = output_rows(model);
+    let Structure::Modal { omega, rigid, .. } = &model.structure else {
+        // the full-order model: one system for every lane (the structural germs need a
+        // reduced model), the lanes differ by their bit-rock law.
+        let sys = tri_system(model, &germs[0], dt).ok()?;
+        let lanes: Vec<Lane> = germs
+            .iter()
+            .zip(records)
+            .map(|(g, &record)| {
+                let law = BitRock::new(&params.bit_rock, g.bit_rock);
+                let s0 = Start::new(model, &sys, &law);
+                let run = Run::new(params, model, &rows, record, cancel);
+                let solver = bit_solver(params, model, &sys, law);
+                Lane { run, solver, s0 }
+            })
+            .collect();
+        let lanes: [Lane; N] = lanes.try_into().ok()?;
+        let drives: [_; N] = std::array::from_fn(|l| lanes[l].run.drive());
+        let mut batch = TriBatch::<R, N>::new(
+            &sys,
+            std::array::from_fn(|l| &drives[l]),
+            [&model.load[..]; N],
+            std::array::from_fn(|l| &lanes[l].s0.state),
+        );
+        return Some(kernels::dispatch(
+            kernel,
+            TimeLoop::<_, R, N>::new(&lanes, &mut batch),
+        ));
+    };
     let lane = |g: &Germs, record: Record| -> Option<(Lane, SpectralStepper)> {
         let law = BitRock::new(&params.bit_rock, g.bit_rock);
         let sys = dense_system(model, omega, *rigid, g, dt).ok()?;

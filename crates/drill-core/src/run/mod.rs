@@ -21,7 +21,7 @@ use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::{self, Kernel};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers};
+use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers, TriBatch};
 use crate::params::Params;
 pub use crate::response::{History, Record, Simulation};
 use crate::uncertainty::Germs;
@@ -42,7 +42,9 @@ pub enum StepForm {
     /// dense step when the map is not safely diagonalisable.
     #[default]
     Auto,
-    /// the dense `2 n²` product in modal coordinates.
+    /// the step in the model's coordinates: the dense `2 n²` product of a reduced model, the
+    /// tridiagonal solves of the full-order model one DOF at a time (without the lane form of
+    /// [`crate::newmark::TriBatch`]; the same bits).
     Dense,
 }
 
@@ -106,8 +108,12 @@ pub fn run_with(
             let sys = tri_system(model, germs, dt)?;
             let solver = bit_solver(params, model, &sys, law);
             let s0 = Start::new(model, &sys, &law);
-            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
+            if options.form == StepForm::Dense {
+                let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+                return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
+            }
+            let mut batch = TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
+            alone(kernel, Lane { run, solver, s0 }, &mut batch)
         }
     }
 }

@@ -1,0 +1,449 @@
+//! the full-order step of `N` realizations that share one [`TriSystem`] (the same string and
+//! weight on bit: a Monte Carlo with the random bit-rock law only, or several top speeds),
+//! every DOF a [`Pack`] of `N` lanes: the two tridiagonal solves run once for the `N` lanes.
+//! each lane (each DOF) runs the arithmetic of [`super::NewmarkStepper`] over [`TriSystem`]
+//! in the same order, so a realization gives the same bits alone and in a batch.
+//!
+//! - one lane (`R = f64`): the passes of the step one after the other, those without a
+//!   recurrence over the DOFs in vector registers, the two recurrences of each solve (one per
+//!   field) side by side;
+//! - several lanes: one vector operation per DOF and lane set, in two passes per step (the
+//!   backward sweep; then the end of the step fused with the next one's predictor, residual
+//!   and forward sweep), the state kept as the predictor `(q̃, ṽ)` and `a`.
+
+use super::{Batch, Drive, OutputRows, Schedule, State, TriSystem, NEWMARK_BETA};
+use crate::kernels::lanes::{Mask, Pack, Real};
+use crate::linalg::TriLdl;
+use crate::modal::Row;
+
+/// the full-order step of `N` lanes (see the module doc).
+pub struct TriBatch<'a, R, const N: usize> {
+    sys: &'a TriSystem,
+    rows: &'a OutputRows,
+    /// the constant load of each lane (it holds `Ω` in the clamped-top basis).
+    load: Vec<R>,
+    omega_top: R,
+    speed_offset: R,
+    dt: f64,
+    /// `q_{n+1}` (every lane count) and `v_{n+1}`, `a_{n+1}`; with several lanes `v` is the
+    /// start only (the state is `q̃`, `ṽ` and `a`).
+    q: Vec<R>,
+    v: Vec<R>,
+    a: Vec<R>,
+    /// the predictor `q̃`, `ṽ` of the current step and the linear acceleration `a_lin`.
+    qp: Vec<R>,
+    vp: Vec<R>,
+    al: Vec<R>,
+    /// with several lanes, the projection onto the top constraint `s` of the current step
+    /// (applied to `al` where it is read).
+    proj: R,
+    y_lin: [R; 2],
+    out: [R; 3],
+    /// with several lanes, the checkpoints (`step % every == 0`) where the state is checked,
+    /// and the lanes found finite at the last one.
+    every: usize,
+    phase: usize,
+    finite: Mask,
+}
+
+/// `x ← L⁻¹ x`, the forward sweeps of the two fields side by side (one recurrence each, its
+/// last value kept in a register).
+#[inline(always)]
+fn forward<R: Pack<N>, const N: usize>(f: [&TriLdl; 2], x: [&mut [R]; 2]) {
+    let [x0, x1] = x;
+    let (n0, n1) = (x0.len(), x1.len());
+    let (l0, l1) = (&f[0].l[..n0 - 1], &f[1].l[..n1 - 1]);
+    let (mut p0, mut p1) = (x0[0], x1[0]);
+    let common = n0.min(n1);
+    for i in 1..common {
+        R::pack_loop();
+        p0 = x0[i] - R::splat(l0[i - 1]) * p0;
+        x0[i] = p0;
+        p1 = x1[i] - R::splat(l1[i - 1]) * p1;
+        x1[i] = p1;
+    }
+    for (x, l, mut p) in [(x0, l0, p0), (x1, l1, p1)] {
+        for i in common..x.len() {
+            R::pack_loop();
+            p = x[i] - R::splat(l[i - 1]) * p;
+            x[i] = p;
+        }
+    }
+}
+
+/// `x ← L⁻ᵀ D⁻¹ x`, the scaling and backward sweeps of the two fields side by side (each DOF
+/// scaled, then swept: the values of scaling them all first).
+#[inline(always)]
+fn backward<R: Pack<N>, const N: usize>(f: [&TriLdl; 2], x: [&mut [R]; 2]) {
+    let [x0, x1] = x;
+    let (n0, n1) = (x0.len(), x1.len());
+    let (l0, l1) = (&f[0].l[..n0 - 1], &f[1].l[..n1 - 1]);
+    let (d0, d1) = (&f[0].dinv[..n0], &f[1].dinv[..n1]);
+    // the longer field's extra DOFs alone first, so that both end together at DOF 0.
+    let (mut p0, mut p1) = (
+        x0[n0 - 1] * R::splat(d0[n0 - 1]),
+        x1[n1 - 1] * R::splat(d1[n1 - 1]),
+    );
+    x0[n0 - 1] = p0;
+    x1[n1 - 1] = p1;
+    let common = n0.min(n1);
+    for (x, l, d, p) in [(&mut *x0, l0, d0, &mut p0), (&mut *x1, l1, d1, &mut p1)] {
+        for i in (common - 1..x.len() - 1).rev() {
+            R::pack_loop();
+            *p = x[i] * R::splat(d[i]) - R::splat(l[i]) * *p;
+            x[i] = *p;
+        }
+    }
+    for k in (0..common - 1).rev() {
+        R::pack_loop();
+        p0 = x0[k] * R::splat(d0[k]) - R::splat(l0[k]) * p0;
+        x0[k] = p0;
+        p1 = x1[k] * R::splat(d1[k]) - R::splat(l1[k]) * p1;
+        x1[k] = p1;
+    }
+}
+
+/// `r · x` with `x_i` given by `x(i)` (the sum of [`Row::dot`] for a sparse row).
+#[inline(always)]
+fn sparse_dot<R: Real>(row: &Row, x: impl Fn(usize) -> R) -> R {
+    let mut d = R::splat(-0.0);
+    for (&i, &w) in row.idx.iter().zip(&row.val) {
+        d = d + R::splat(w) * x(i);
+    }
+    d
+}
+
+impl<'a, R: Pack<N>, const N: usize> TriBatch<'a, R, N> {
+    /// the step of `sys` in `N` lanes, lane `l` with its drive and start (the lanes share the
+    /// observed rows, the constraint and the schedule, and each has its own load).
+    pub fn new(
+        sys: &'a TriSystem,
+        drives: [&Drive<'a>; N],
+        loads: [&[f64]; N],
+        starts: [&State; N],
+    ) -> Self {
+        let n = sys.n;
+        let dof = |f: &dyn Fn(usize, usize) -> f64| -> Vec<R> {
+            (0..n)
+                .map(|i| R::pack(std::array::from_fn(|l| f(l, i))))
+                .collect()
+        };
+        let lanes = |f: &dyn Fn(usize) -> f64| R::pack(std::array::from_fn(f));
+        let schedule: Schedule = drives[0].schedule;
+        let mut batch = Self {
+            sys,
+            rows: drives[0].rows,
+            load: dof(&|l, i| loads[l][i]),
+            omega_top: lanes(&|l| drives[l].omega_top),
+            speed_offset: lanes(&|l| drives[l].speed_offset),
+            dt: drives[0].dt,
+            q: dof(&|l, i| starts[l].q[i]),
+            v: dof(&|l, i| starts[l].v[i]),
+            a: dof(&|l, i| starts[l].a[i]),
+            qp: vec![R::splat(0.0); n],
+            vp: vec![R::splat(0.0); n],
+            al: vec![R::splat(0.0); n],
+            proj: R::splat(0.0),
+            y_lin: [R::splat(f64::NAN); 2],
+            out: [R::splat(0.0); 3],
+            every: schedule.every,
+            phase: 0,
+            finite: R::ALL,
+        };
+        if N > 1 {
+            // the first step's predictor, residual and forward sweep.
+            batch.fused(None, false);
+        }
+        batch
+    }
+
+    /// the two fields of `x`.
+    #[inline(always)]
+    fn fields<'x>(x: &'x mut [R], sys: &TriSystem) -> [&'x mut [R]; 2] {
+        let b = &sys.blocks;
+        let (x0, x1) = x.split_at_mut(b[1].offset);
+        [&mut x0[..b[0].m.len()], &mut x1[..b[1].m.len()]]
+    }
+
+    /// one lane: `al = F - C ṽ - K q̃`, field by field.
+    #[inline(always)]
+    fn residual(&mut self) {
+        for b in &self.sys.blocks {
+            let r = b.offset..b.offset + b.m.len();
+            let (qs, vs) = (&self.qp[r.clone()], &self.vp[r.clone()]);
+            let (o, f) = (&mut self.al[r.clone()], &self.load[r]);
+            let (cd, co, kd, ko) = (&b.c.diag, &b.c.off, &b.k.diag, &b.k.off);
+            let n = o.len();
+            let c = R::splat;
+            let own = |i: usize| c(cd[i]) * vs[i] + c(kd[i]) * qs[i];
+            if n == 1 {
+                o[0] = f[0] - own(0);
+                continue;
+            }
+            o[0] = f[0] - (own(0) + (c(co[0]) * vs[1] + c(ko[0]) * qs[1]));
+            let k = n - 1;
+            o[k] = f[k] - (own(k) + (c(co[k - 1]) * vs[k - 1] + c(ko[k - 1]) * qs[k - 1]));
+            // the interior DOFs 1 .. n - 1, on slices of one length (no bounds checks: the
+            // loop runs in vector registers).
+            let m = n - 2;
+            let (vb, vm, va) = (&vs[..m], &vs[1..m + 1], &vs[2..m + 2]);
+            let (qb, qm, qa) = (&qs[..m], &qs[1..m + 1], &qs[2..m + 2]);
+            let (cb, ca, cm) = (&co[..m], &co[1..m + 1], &cd[1..m + 1]);
+            let (kb, ka, km) = (&ko[..m], &ko[1..m + 1], &kd[1..m + 1]);
+            let (fm, om) = (&f[1..m + 1], &mut o[1..m + 1]);
+            for i in 0..m {
+                let own = c(cm[i]) * vm[i] + c(km[i]) * qm[i];
+                let below = c(cb[i]) * vb[i] + c(kb[i]) * qb[i];
+                let above = c(ca[i]) * va[i] + c(ka[i]) * qa[i];
+                om[i] = fm[i] - ((own + below) + above);
+            }
+        }
+    }
+
+    /// one lane: the whole linear part of the step to `t`.
+    #[inline(always)]
+    fn advance_single(&mut self, t: f64) {
+        let c = R::splat;
+        let (dt, hdt, qdt) = (self.dt, 0.5 * self.dt, NEWMARK_BETA * self.dt * self.dt);
+        for ((((qp, vp), q), v), a) in self
+            .qp
+            .iter_mut()
+            .zip(self.vp.iter_mut())
+            .zip(&self.q)
+            .zip(&self.v)
+            .zip(&self.a)
+        {
+            *qp = *q + c(dt) * *v + c(qdt) * *a;
+            *vp = *v + c(hdt) * *a;
+        }
+        self.residual();
+        let sys = self.sys;
+        let factors = [&sys.blocks[0].s, &sys.blocks[1].s];
+        forward(factors, Self::fields(&mut self.al, sys));
+        backward(factors, Self::fields(&mut self.al, sys));
+        if let Some(top) = sys.top {
+            // x ← x - z (x_top - c) / (b z) on the torsional field, c = (Ω t - q̃_top) / bq.
+            let target = self.omega_top * c(t);
+            let cc = (target - self.qp[top]) / c(sys.bq);
+            let s = (self.al[top] - cc) / c(sys.bz);
+            let b = &sys.blocks[1];
+            for (x, z) in self.al[b.offset..]
+                .iter_mut()
+                .zip(&sys.z[b.offset..])
+                .take(b.m.len())
+            {
+                *x = *x - c(*z) * s;
+            }
+        }
+        let r = self.rows;
+        self.y_lin = [
+            r.bit_u.dot_of(&self.vp) + c(hdt) * r.bit_u.dot_of(&self.al),
+            r.bit_theta.dot_of(&self.vp)
+                + c(hdt) * r.bit_theta.dot_of(&self.al)
+                + self.speed_offset,
+        ];
+    }
+
+    /// one lane: the end of the step, over the DOFs in vector registers.
+    #[inline(always)]
+    fn correct_single(&mut self, [force, torque]: [R; 2]) {
+        let c = R::splat;
+        let (hdt, qdt) = (0.5 * self.dt, NEWMARK_BETA * self.dt * self.dt);
+        let g = &self.sys.g;
+        for (((((a, q), v), al), (g0, g1)), (qp, vp)) in self
+            .a
+            .iter_mut()
+            .zip(self.q.iter_mut())
+            .zip(self.v.iter_mut())
+            .zip(&self.al)
+            .zip(g[0].iter().zip(&g[1]))
+            .zip(self.qp.iter().zip(&self.vp))
+        {
+            *a = *al + c(*g0) * force + c(*g1) * torque;
+            *q = *qp + c(qdt) * *a;
+            *v = *vp + c(hdt) * *a;
+        }
+    }
+
+    /// several lanes, in one ascending pass over each field: the end of the current step with
+    /// its bit `forces` (none before the first step: from the start state `q`, `v`, `a`),
+    /// then the predictor of the next step, its residual and its forward sweep (into `al`);
+    /// with `check`, the lanes whose `q_{n+1}`, `v_{n+1}` are finite. the operations of each
+    /// DOF are those of the one-lane passes.
+    #[inline(always)]
+    fn fused(&mut self, forces: Option<[R; 2]>, check: bool) {
+        let c = R::splat;
+        let (dt, hdt, qdt) = (
+            c(self.dt),
+            c(0.5 * self.dt),
+            c(NEWMARK_BETA * self.dt * self.dt),
+        );
+        let sys = self.sys;
+        let mut finite = R::ALL;
+        for (field, b) in sys.blocks.iter().enumerate() {
+            let range = b.offset..b.offset + b.m.len();
+            let len = range.len();
+            let q = &mut self.q[range.clone()];
+            let v = &self.v[range.clone()][..len];
+            let a = &mut self.a[range.clone()][..len];
+            let al = &mut self.al[range.clone()][..len];
+            let qp = &mut self.qp[range.clone()][..len];
+            let vp = &mut self.vp[range.clone()][..len];
+            let load = &self.load[range.clone()][..len];
+            let (g0, g1) = (
+                &sys.g[0][range.clone()][..len],
+                &sys.g[1][range.clone()][..len],
+            );
+            let z = &sys.z[range][..len];
+            let (cd, kd) = (&b.c.diag[..len], &b.k.diag[..len]);
+            let (co, ko, l) = (&b.c.off[..len - 1], &b.k.off[..len - 1], &b.s.l[..len - 1]);
+            let proj = (field == 1 && sys.top.is_some()).then_some(self.proj);
+            // q̃, ṽ of the next step at DOFs k - 1, k (the residual of DOF k is computed once
+            // k + 1 is known) and the forward sweep at k - 1.
+            let zero = c(0.0);
+            let (mut qb, mut vb, mut q0, mut v0, mut x) = (zero, zero, zero, zero, zero);
+            for i in 0..len {
+                R::pack_loop();
+                let (qi, vi, ai) = match forces {
+                    Some([force, torque]) => {
+                        let ali = match proj {
+                            Some(s) => al[i] - c(z[i]) * s,
+                            None => al[i],
+                        };
+                        let ai = ali + c(g0[i]) * force + c(g1[i]) * torque;
+                        let qi = qp[i] + qdt * ai;
+                        let vi = vp[i] + hdt * ai;
+                        if check {
+                            finite &= qi.finite() & vi.finite();
+                        }
+                        q[i] = qi;
+                        a[i] = ai;
+                        (qi, vi, ai)
+                    }
+                    None => (q[i], v[i], a[i]),
+                };
+                let (q1, v1) = (qi + dt * vi + qdt * ai, vi + hdt * ai);
+                qp[i] = q1;
+                vp[i] = v1;
+                if i > 0 {
+                    // the residual and forward sweep of DOF j = i - 1.
+                    let j = i - 1;
+                    let own = c(cd[j]) * v0 + c(kd[j]) * q0;
+                    let above = c(co[j]) * v1 + c(ko[j]) * q1;
+                    let s = if j > 0 {
+                        (own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)) + above
+                    } else {
+                        own + above
+                    };
+                    let r = load[j] - s;
+                    x = if j > 0 { r - c(l[j - 1]) * x } else { r };
+                    al[j] = x;
+                }
+                (qb, vb, q0, v0) = (q0, v0, q1, v1);
+            }
+            // the last DOF.
+            let j = len - 1;
+            let own = c(cd[j]) * v0 + c(kd[j]) * q0;
+            let s = if j > 0 {
+                own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)
+            } else {
+                own
+            };
+            let r = load[j] - s;
+            al[j] = if j > 0 { r - c(l[j - 1]) * x } else { r };
+        }
+        if check {
+            self.finite = finite;
+        }
+    }
+
+    /// several lanes: the backward sweeps, the projection onto the top constraint (kept in
+    /// `proj`) and `y_lin`.
+    #[inline(always)]
+    fn advance_fused(&mut self, t: f64) {
+        let c = R::splat;
+        let hdt = 0.5 * self.dt;
+        let sys = self.sys;
+        let factors = [&sys.blocks[0].s, &sys.blocks[1].s];
+        backward(factors, Self::fields(&mut self.al, sys));
+        let torsional = sys.blocks[1].offset;
+        if let Some(top) = sys.top {
+            let target = self.omega_top * c(t);
+            let cc = (target - self.qp[top]) / c(sys.bq);
+            self.proj = (self.al[top] - cc) / c(sys.bz);
+        }
+        let (al, vp, z, s, top) = (&self.al, &self.vp, &sys.z, self.proj, sys.top.is_some());
+        let projected = |i: usize| {
+            if top && i >= torsional {
+                al[i] - c(z[i]) * s
+            } else {
+                al[i]
+            }
+        };
+        let r = self.rows;
+        self.y_lin = [
+            sparse_dot(&r.bit_u, |i| vp[i]) + c(hdt) * sparse_dot(&r.bit_u, projected),
+            sparse_dot(&r.bit_theta, |i| vp[i])
+                + c(hdt) * sparse_dot(&r.bit_theta, projected)
+                + self.speed_offset,
+        ];
+    }
+}
+
+impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
+    #[inline(always)]
+    fn advance(&mut self, t: f64, _live: Mask) {
+        if N > 1 {
+            self.advance_fused(t)
+        } else {
+            self.advance_single(t)
+        }
+    }
+
+    #[inline(always)]
+    fn y_lin(&self) -> [R; 2] {
+        self.y_lin
+    }
+
+    #[inline(always)]
+    fn correct(&mut self, forces: [R; 2], live: Mask, q_out: Option<&mut [Vec<f64>; N]>) {
+        if N > 1 {
+            self.phase += 1;
+            if self.phase == self.every {
+                self.phase = 0;
+            }
+            self.fused(Some(forces), self.phase == 0);
+        } else {
+            self.correct_single(forces);
+        }
+        let (r, q) = (self.rows, &self.q);
+        self.out = [
+            sparse_dot(&r.bit_u, |i| q[i]),
+            sparse_dot(&r.strain, |i| q[i]),
+            sparse_dot(&r.twist, |i| q[i]),
+        ];
+        if let Some(out) = q_out {
+            for (l, o) in out.iter_mut().enumerate() {
+                if (live >> l) & 1 != 0 {
+                    for (oi, qi) in o.iter_mut().zip(&self.q) {
+                        *oi = qi.lane(l);
+                    }
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn outputs(&self) -> [R; 3] {
+        self.out
+    }
+
+    /// (several lanes: as found at the last checkpoint, the only steps where it is asked.)
+    fn is_finite(&self, l: usize) -> bool {
+        if N > 1 {
+            (self.finite >> l) & 1 != 0
+        } else {
+            self.q.iter().chain(&self.v).all(|x| x.lane(l).is_finite())
+        }
+    }
+}
