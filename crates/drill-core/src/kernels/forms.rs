@@ -50,10 +50,13 @@ impl RowGroups {
         let body = cols / 4 * 4;
         for (g, group) in self.data.chunks_exact(cols).enumerate() {
             let mut acc = [[0.0f64; GROUP]; 4];
-            for (j, (col, &xj)) in group[..body].iter().zip(&x[..body]).enumerate() {
-                let a = &mut acc[j % 4];
-                for r in 0..GROUP {
-                    a[r] += col[r] * xj;
+            // column j into partial sum j % 4, four columns at a time (constant indices: the
+            // partial sums stay in registers).
+            for (cols, xs) in group[..body].chunks_exact(4).zip(x[..body].chunks_exact(4)) {
+                for k in 0..4 {
+                    for r in 0..GROUP {
+                        acc[k][r] += cols[k][r] * xs[k];
+                    }
                 }
             }
             let mut tail = [0.0f64; GROUP];
@@ -81,10 +84,11 @@ impl RowGroups {
             let mut s = [0.0f64; GROUP];
             for (cols, xs) in group.chunks_exact(chunk).zip(x.chunks_exact(chunk)) {
                 let mut acc = [[0.0f64; GROUP]; 4];
-                for (j, (col, &xj)) in cols.iter().zip(xs).enumerate() {
-                    let a = &mut acc[j % 4];
-                    for r in 0..GROUP {
-                        a[r] += col[r] * xj;
+                for (cols, xs) in cols.chunks_exact(4).zip(xs.chunks_exact(4)) {
+                    for k in 0..4 {
+                        for r in 0..GROUP {
+                            acc[k][r] += cols[k][r] * xs[k];
+                        }
                     }
                 }
                 for r in 0..GROUP {
