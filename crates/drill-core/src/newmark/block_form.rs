@@ -17,6 +17,7 @@ pub struct BlockForm {
 
 /// the block-diagonal form of `t` (row-major `m × m`); an error when `t` is not safely
 /// diagonalisable (`Q⁻¹ Q = I` and `Q⁻¹ T Q = B` to 1e-10, `cond(Q) ≤ 1e7`).
+#[inline(always)]
 pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
     let tm = Mat::<f64>::from_fn(m, m, |i, j| t[i * m + j]);
     let evd = tm.eigen().map_err(|e| {

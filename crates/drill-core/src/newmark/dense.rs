@@ -33,6 +33,7 @@ fn matvec(a: &[f64], x: &[f64], n: usize, out: &mut [f64]) {
 }
 
 /// `H = A⁻¹ - z zᵀ / (b z)` with `z = A⁻¹ b` (constrained inverse), and `h = z / (b z)`.
+#[inline(always)]
 fn constrained_inverse(a: &[f64], n: usize, b: Option<&[f64]>) -> Result<(Vec<f64>, Vec<f64>)> {
     let mut inv = spd_inverse(a, n)?;
     let mut h = vec![0.0; n];
@@ -57,6 +58,7 @@ fn constrained_inverse(a: &[f64], n: usize, b: Option<&[f64]>) -> Result<(Vec<f6
 
 impl DenseSystem {
     /// builds the step operators of `M q̈ + C q̇ + K q = F + Pᵀ f (+ bᵀ λ)`.
+    #[inline(always)]
     pub fn new(
         m: &[f64],
         c: &[f64],
@@ -78,19 +80,27 @@ impl DenseSystem {
         let mut aqv = vec![0.0; 2 * n * stride];
         let mut af = vec![0.0; n];
         let mut at = vec![0.0; n];
+        // row i of H K and H C: for each (i, j) the sum over l in order, the columns j side by
+        // side (a loop the compiler runs in vector registers).
+        let (mut hk, mut hc) = (vec![0.0; n], vec![0.0; n]);
         for i in 0..n {
+            hk.iter_mut().for_each(|x| *x = 0.0);
+            hc.iter_mut().for_each(|x| *x = 0.0);
+            for l in 0..n {
+                let hil = h_s[i * n + l];
+                let (kl, cl) = (&k[l * n..(l + 1) * n], &c[l * n..(l + 1) * n]);
+                for (((hk, hc), kl), cl) in hk.iter_mut().zip(hc.iter_mut()).zip(kl).zip(cl) {
+                    *hk += hil * kl;
+                    *hc += hil * cl;
+                }
+            }
             for j in 0..n {
-                let mut hk = 0.0;
-                let mut hc = 0.0;
-                for l in 0..n {
-                    hk += h_s[i * n + l] * k[l * n + j];
-                    hc += h_s[i * n + l] * c[l * n + j];
-                }
+                let mut x = hk[j];
                 if let Some(b) = &b {
-                    hk += h[i] * b[j] / bq;
+                    x += h[i] * b[j] / bq;
                 }
-                aqv[j * stride + i] = hk;
-                aqv[(n + j) * stride + i] = hc;
+                aqv[j * stride + i] = x;
+                aqv[(n + j) * stride + i] = hc[j];
             }
             af[i] = dot(&h_s[i * n..(i + 1) * n], load);
             at[i] = h[i] / bq;

@@ -49,6 +49,7 @@ struct Basis {
 
 impl Basis {
     /// `Q⁻¹ x`.
+    #[inline(always)]
     fn vector(&self, x: &[f64]) -> ZVec {
         let (m, qinv) = (self.m, &self.form.qinv);
         let mut z = vec![[0.0; 2]; self.nb];
@@ -59,6 +60,7 @@ impl Basis {
     }
 
     /// `r Q`: the row `r` on `x` as a row on `z`.
+    #[inline(always)]
     fn row(&self, r: &[f64]) -> ZVec {
         let (m, q) = (self.m, &self.form.q);
         let mut out = vec![[0.0; 2]; self.nb];
@@ -70,6 +72,7 @@ impl Basis {
 
     /// `r_i Q` for the `count` rows of `r` (row-major `count × m`): [`Basis::row`] of each row
     /// (the same sums, in the same order), the columns side by side.
+    #[inline(always)]
     fn rows(&self, r: &[f64], count: usize) -> ZVec {
         let (m, q) = (self.m, &self.form.q);
         let mut out = vec![[0.0; 2]; count * self.nb];
@@ -119,6 +122,7 @@ pub struct SpectralStepper {
 impl SpectralStepper {
     /// the recurrence of `sys` started from `start` at `t = 0`, its block loop run by
     /// `kernel`; an error when its step map is not safely diagonalisable.
+    #[inline(always)]
     pub fn new(sys: &DenseSystem, drive: &Drive, start: &State, kernel: Kernel) -> Result<Self> {
         let Drive {
             rows,

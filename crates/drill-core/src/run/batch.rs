@@ -3,6 +3,7 @@
 //! spectral stepper ([`crate::newmark::SpectralBatch`]), or, for the full-order model, one
 //! tridiagonal system stepped in every lane ([`crate::newmark::TriBatch`]).
 
+use std::marker::PhantomData;
 use std::sync::atomic::AtomicBool;
 
 use super::setup::{bit_solver, dense_system, output_rows, tri_system, Run, Start};
@@ -11,7 +12,7 @@ use super::{run_with, Record, RunOptions, Simulation};
 use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::lanes::{Lanes, Pack};
-use crate::kernels::{self, Kernel};
+use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
 use crate::newmark::{SpectralBatch, SpectralStepper, TriBatch};
 use crate::params::Params;
@@ -96,6 +97,56 @@ fn group<R: Pack<N>, const N: usize>(
     cancel: Option<&AtomicBool>,
     kernel: Kernel,
 ) -> Option<[Result<Simulation>; N]> {
+    kernels::dispatch(
+        kernel,
+        Group::<R, N> {
+            params,
+            model,
+            germs,
+            records,
+            cancel,
+            pack: PhantomData,
+        },
+    )
+}
+
+/// [`group`] as a [`Task`]: the setup of the lanes (the step maps, their block forms) is
+/// compiled for the kernel too.
+struct Group<'g, R, const N: usize> {
+    params: &'g Params,
+    model: &'g DynamicModel,
+    germs: &'g [Germs],
+    records: &'g [Record],
+    cancel: Option<&'g AtomicBool>,
+    pack: PhantomData<R>,
+}
+
+impl<R: Pack<N>, const N: usize> Task for Group<'_, R, N> {
+    type Output = Option<[Result<Simulation>; N]>;
+
+    #[inline(always)]
+    fn run(self, kernel: Kernel) -> Self::Output {
+        let Self {
+            params,
+            model,
+            germs,
+            records,
+            cancel,
+            ..
+        } = self;
+        group_in::<R, N>(params, model, germs, records, cancel, kernel)
+    }
+}
+
+#[inline(always)]
+fn group_in<R: Pack<N>, const N: usize>(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &[Germs],
+    records: &[Record],
+    cancel: Option<&AtomicBool>,
+    kernel: Kernel,
+) -> Option<[Result<Simulation>; N]> {
     let uniform_law =
         germs.iter().all(|g| g.bit_rock.is_some()) || germs.iter().all(|g| g.bit_rock.is_none());
     if !uniform_law {
@@ -126,10 +177,7 @@ fn group<R: Pack<N>, const N: usize>(
             [&model.load[..]; N],
             std::array::from_fn(|l| &lanes[l].s0.state),
         );
-        return Some(kernels::dispatch(
-            kernel,
-            TimeLoop::<_, R, N>::new(&lanes, &mut batch),
-        ));
+        return Some(TimeLoop::<_, R, N>::new(&lanes, &mut batch).run(kernel));
     };
     let lane = |g: &Germs, record: Record| -> Option<(Lane, SpectralStepper)> {
         let law = BitRock::new(&params.bit_rock, g.bit_rock);
@@ -148,8 +196,5 @@ fn group<R: Pack<N>, const N: usize>(
     let (lanes, steppers): (Vec<Lane>, Vec<SpectralStepper>) = built.into_iter().unzip();
     let lanes: [Lane; N] = lanes.try_into().ok()?;
     let mut batch = SpectralBatch::<R, N>::new(steppers.try_into().ok()?);
-    Some(kernels::dispatch(
-        kernel,
-        TimeLoop::<_, R, N>::new(&lanes, &mut batch),
-    ))
+    Some(TimeLoop::<_, R, N>::new(&lanes, &mut batch).run(kernel))
 }

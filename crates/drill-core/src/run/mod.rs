@@ -19,7 +19,7 @@ pub(crate) use setup::{Run, Start};
 
 use crate::bitrock::BitRock;
 use crate::error::Result;
-use crate::kernels::{self, Kernel};
+use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
 use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers, TriBatch};
 use crate::params::Params;
@@ -75,7 +75,7 @@ pub fn run(
     run_with(params, model, germs, record, cancel, RunOptions::default())
 }
 
-/// [`run`] with a choice of step form (reduced models only) and of kernel.
+/// [`run`] with a choice of step form and of kernel.
 pub fn run_with(
     params: &Params,
     model: &DynamicModel,
@@ -85,43 +85,83 @@ pub fn run_with(
     options: RunOptions,
 ) -> Result<Simulation> {
     let kernel = options.kernel()?;
-    let dt = params.integration.time_step;
-    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
-    let rows = output_rows(model);
-    let run = Run::new(params, model, &rows, record, cancel);
-    let drive = run.drive();
-    match &model.structure {
-        Structure::Modal { omega, rigid, .. } => {
-            let sys = dense_system(model, omega, *rigid, germs, dt)?;
-            let solver = bit_solver(params, model, &sys, law);
-            let s0 = Start::new(model, &sys, &law);
-            if options.form == StepForm::Auto {
-                if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
-                    let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
-                    return alone(kernel, Lane { run, solver, s0 }, &mut batch);
+    kernels::dispatch(
+        kernel,
+        Single {
+            params,
+            model,
+            germs,
+            record,
+            cancel,
+            form: options.form,
+        },
+    )
+}
+
+/// [`run_with`] as a [`Task`]: the setup of the run (its step map and block form) is compiled
+/// for the kernel too.
+struct Single<'s> {
+    params: &'s Params,
+    model: &'s DynamicModel,
+    germs: &'s Germs,
+    record: Record,
+    cancel: Option<&'s AtomicBool>,
+    form: StepForm,
+}
+
+impl Task for Single<'_> {
+    type Output = Result<Simulation>;
+
+    #[inline(always)]
+    fn run(self, kernel: Kernel) -> Self::Output {
+        let Self {
+            params,
+            model,
+            germs,
+            record,
+            cancel,
+            form,
+        } = self;
+        let dt = params.integration.time_step;
+        let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+        let rows = output_rows(model);
+        let run = Run::new(params, model, &rows, record, cancel);
+        let drive = run.drive();
+        match &model.structure {
+            Structure::Modal { omega, rigid, .. } => {
+                let sys = dense_system(model, omega, *rigid, germs, dt)?;
+                let solver = bit_solver(params, model, &sys, law);
+                let s0 = Start::new(model, &sys, &law);
+                if form == StepForm::Auto {
+                    if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
+                        let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
+                        return alone(kernel, Lane { run, solver, s0 }, &mut batch);
+                    }
                 }
-            }
-            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
-        }
-        Structure::Full { .. } => {
-            let sys = tri_system(model, germs, dt)?;
-            let solver = bit_solver(params, model, &sys, law);
-            let s0 = Start::new(model, &sys, &law);
-            if options.form == StepForm::Dense {
                 let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-                return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
+                alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
             }
-            let mut batch = TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
-            alone(kernel, Lane { run, solver, s0 }, &mut batch)
+            Structure::Full { .. } => {
+                let sys = tri_system(model, germs, dt)?;
+                let solver = bit_solver(params, model, &sys, law);
+                let s0 = Start::new(model, &sys, &law);
+                if form == StepForm::Dense {
+                    let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+                    return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
+                }
+                let mut batch =
+                    TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
+                alone(kernel, Lane { run, solver, s0 }, &mut batch)
+            }
         }
     }
 }
 
-/// the time loop of one realization: a batch of one lane.
+/// the time loop of one realization: a batch of one lane (inside the dispatch of its run).
+#[inline(always)]
 fn alone<B: Batch<f64, 1>>(kernel: Kernel, lane: Lane, batch: &mut B) -> Result<Simulation> {
     let lanes = [lane];
-    let [result] = kernels::dispatch(kernel, TimeLoop::<_, f64, 1>::new(&lanes, batch));
+    let [result] = TimeLoop::<_, f64, 1>::new(&lanes, batch).run(kernel);
     result
 }
 

@@ -152,6 +152,7 @@ pub(crate) fn bit_solver<L: LinearSystem>(
 }
 
 /// the step operators of the reduced model with `germs` (the random matrices of Eq. 27-28).
+#[inline(always)]
 pub(crate) fn dense_system(
     model: &DynamicModel,
     omega: &[f64],

@@ -25,6 +25,7 @@ impl Germs {
 
 /// `(M_r, C_r, K_r)` row-major `n × n` (Eq. 28) for the modes of frequencies `omega` (rad/s,
 /// the `rigid` rigid-body modes first) and the damping `C = α M + β (K + K_g)`.
+#[inline(always)]
 pub fn reduced_matrices(
     omega: &[f64],
     rigid: usize,
