@@ -55,6 +55,7 @@ import numba_model as nm  # noqa: E402
 import numpy as np  # noqa: E402
 
 import drillopt  # noqa: E402
+import drillopt._core  # noqa: E402  (the engine: loaded lazily by the package)
 from drillopt import Config  # noqa: E402
 
 RPM, WOB_KN = 100.0, 100.0
