@@ -19,9 +19,9 @@ pub(crate) use setup::{Run, Start};
 
 use crate::bitrock::BitRock;
 use crate::error::Result;
-use crate::kernels::{self, Kernel};
+use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::{NewmarkStepper, SpectralStepper, Stepper};
+use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers, TriBatch};
 use crate::params::Params;
 pub use crate::response::{History, Record, Simulation};
 use crate::uncertainty::Germs;
@@ -42,7 +42,9 @@ pub enum StepForm {
     /// dense step when the map is not safely diagonalisable.
     #[default]
     Auto,
-    /// the dense `2 n²` product in modal coordinates.
+    /// the step in the model's coordinates: the dense `2 n²` product of a reduced model, the
+    /// tridiagonal solves of the full-order model one DOF at a time (without the lane form of
+    /// [`crate::newmark::TriBatch`]; the same bits).
     Dense,
 }
 
@@ -73,7 +75,7 @@ pub fn run(
     run_with(params, model, germs, record, cancel, RunOptions::default())
 }
 
-/// [`run`] with a choice of step form (reduced models only) and of kernel.
+/// [`run`] with a choice of step form and of kernel.
 pub fn run_with(
     params: &Params,
     model: &DynamicModel,
@@ -83,62 +85,83 @@ pub fn run_with(
     options: RunOptions,
 ) -> Result<Simulation> {
     let kernel = options.kernel()?;
-    let dt = params.integration.time_step;
-    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
-    let rows = output_rows(model);
-    let run = Run::new(params, model, &rows, record, cancel);
-    let drive = run.drive();
-    match &model.structure {
-        Structure::Modal { omega, rigid, .. } => {
-            let sys = dense_system(model, omega, *rigid, germs, dt)?;
-            let solver = bit_solver(params, model, &sys, law);
-            let s0 = Start::new(model, &sys, &law);
-            if options.form == StepForm::Auto {
-                if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
-                    return alone(
-                        kernel,
-                        Lane {
-                            run,
-                            stepper,
-                            solver,
-                            s0,
-                        },
-                    );
+    kernels::dispatch(
+        kernel,
+        Single {
+            params,
+            model,
+            germs,
+            record,
+            cancel,
+            form: options.form,
+        },
+    )
+}
+
+/// [`run_with`] as a [`Task`]: the setup of the run (its step map and block form) is compiled
+/// for the kernel too.
+struct Single<'s> {
+    params: &'s Params,
+    model: &'s DynamicModel,
+    germs: &'s Germs,
+    record: Record,
+    cancel: Option<&'s AtomicBool>,
+    form: StepForm,
+}
+
+impl Task for Single<'_> {
+    type Output = Result<Simulation>;
+
+    #[inline(always)]
+    fn run(self, kernel: Kernel) -> Self::Output {
+        let Self {
+            params,
+            model,
+            germs,
+            record,
+            cancel,
+            form,
+        } = self;
+        let dt = params.integration.time_step;
+        let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+        let rows = output_rows(model);
+        let run = Run::new(params, model, &rows, record, cancel);
+        let drive = run.drive();
+        match &model.structure {
+            Structure::Modal { omega, rigid, .. } => {
+                let sys = dense_system(model, omega, *rigid, germs, dt)?;
+                let solver = bit_solver(params, model, &sys, law);
+                let s0 = Start::new(model, &sys, &law);
+                if form == StepForm::Auto {
+                    if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
+                        let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
+                        return alone(kernel, Lane { run, solver, s0 }, &mut batch);
+                    }
                 }
+                let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+                alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
             }
-            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(
-                kernel,
-                Lane {
-                    run,
-                    stepper,
-                    solver,
-                    s0,
-                },
-            )
-        }
-        Structure::Full { .. } => {
-            let sys = tri_system(model, germs, dt)?;
-            let solver = bit_solver(params, model, &sys, law);
-            let s0 = Start::new(model, &sys, &law);
-            let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-            alone(
-                kernel,
-                Lane {
-                    run,
-                    stepper,
-                    solver,
-                    s0,
-                },
-            )
+            Structure::Full { .. } => {
+                let sys = tri_system(model, germs, dt)?;
+                let solver = bit_solver(params, model, &sys, law);
+                let s0 = Start::new(model, &sys, &law);
+                if form == StepForm::Dense {
+                    let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
+                    return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
+                }
+                let mut batch =
+                    TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
+                alone(kernel, Lane { run, solver, s0 }, &mut batch)
+            }
         }
     }
 }
 
-/// the time loop of one realization: a batch of one lane.
-fn alone<S: Stepper>(kernel: Kernel, lane: Lane<S>) -> Result<Simulation> {
-    let mut lanes = [lane];
-    let [result] = kernels::dispatch(kernel, TimeLoop::<S, f64, 1>::new(&mut lanes));
+/// the time loop of one realization: a batch of one lane (inside the dispatch of its run).
+#[inline(always)]
+fn alone<B: Batch<f64, 1>>(kernel: Kernel, lane: Lane, batch: &mut B) -> Result<Simulation> {
+    let lanes = [lane];
+    let [result] = TimeLoop::<_, f64, 1>::new(&lanes, batch).run(kernel);
     result
 }
 
