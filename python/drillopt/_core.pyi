@@ -40,10 +40,10 @@ def default_parameters() -> str:
     """The engine parameters of the paper preset (Appendix D, 4 + 7 + 2 modes), a JSON object."""
 
 def kernel() -> str:
-    """The kernel that a run started now uses: "avx2" or "portable".
+    """The kernel that a run started now uses: "avx512", "avx2" or "portable".
 
     Follows ``set_kernel`` once called, else the environment variable ``DRILLOPT_KERNEL``
-    ("auto" or "portable"; an invalid value raises InvalidParameterError)."""
+    ("auto", "avx2" or "portable"; an invalid value raises InvalidParameterError)."""
 
 def modes(params_json: str, wob: float) -> dict[str, npt.NDArray[np.float64]]:
     """Natural frequencies (Hz) of the prestressed string at ``wob`` (N).
@@ -86,8 +86,10 @@ def se_plus(dim: int, dispersion: float, size: int, seed: int) -> npt.NDArray[np
 def set_kernel(name: str) -> None:
     """Choose the kernel of the runs started from now on, for the whole process.
 
-    ``"auto"``: the best one of this CPU; ``"portable"``: the scalar reference (slower; results
-    agree with the other kernel to round-off). Raises InvalidParameterError for another name."""
+    ``"auto"``: the best one of this CPU (``"avx512"`` or ``"avx2"``: the same bits);
+    ``"avx2"``: the AVX2 kernel on a CPU that also has AVX-512; ``"portable"``: the scalar
+    reference (slower; results agree with the vector kernels to round-off). Raises
+    InvalidParameterError for another name, or for ``"avx2"`` on a CPU without it."""
 
 def simulate(
     params_json: str, rpm: float, wob: float

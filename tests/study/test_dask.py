@@ -279,6 +279,15 @@ def test_worker_check(monkeypatch):
     with pytest.warns(UserWarning, match="another engine kernel.*tcp://a:1: other-kernel"):
         ex._check_workers("1.0")
     assert ex.notes and "round-off" in ex.notes[0]
+    # avx512 computes the bits of avx2: a mixed cluster of the two is not reported
+    monkeypatch.setattr(executor, "engine_kernel", lambda: "avx2")
+    ex.notes = []
+    ex.client = FakeClient({"tcp://a:1": ("1.0", "avx512"), "tcp://c:1": ("1.0", "avx2")})
+    ex._check_workers("1.0")
+    assert ex.notes == []
+    ex.client = FakeClient({"tcp://a:1": ("1.0", "portable")})
+    with pytest.warns(UserWarning, match="another engine kernel.*portable"):
+        ex._check_workers("1.0")
     ex.client = FakeClient({"tcp://b:1": ModuleNotFoundError("drillopt")})
     with pytest.raises(RuntimeError, match="tcp://b:1 cannot run drillopt"):
         ex._check_workers("1.0")

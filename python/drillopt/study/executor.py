@@ -62,9 +62,18 @@ def _engine():
     raise ImportError(f"no drillopt engine module ({', '.join(ENGINE_MODULES)})") from last
 
 
+#: kernels that compute the same bits: AVX-512 runs the AVX2 kernel's arithmetic in wider lanes.
+SAME_BITS = {"avx512": "avx2"}
+
+
+def same_bits(a: str, b: str) -> bool:
+    """Whether kernels ``a`` and ``b`` give bit-identical realizations."""
+    return SAME_BITS.get(a, a) == SAME_BITS.get(b, b)
+
+
 def engine_kernel() -> str:
-    """The kernel of the compiled engine that runs here ("avx2", "portable", ...), or
-    "unknown" when the engine does not say."""
+    """The kernel of the compiled engine that runs here ("avx512", "avx2", "portable", ...),
+    or "unknown" when the engine does not say."""
     try:
         core = importlib.import_module("drillopt._core")
     except ImportError:
@@ -314,7 +323,7 @@ class DaskExecutor:
                 + "; results may differ from a local run",
                 stacklevel=3,
             )
-        other_k = {w: k for w, (_, k) in found.items() if k != here}
+        other_k = {w: k for w, (_, k) in found.items() if not same_bits(k, here)}
         if other_k:
             msg = (
                 f"Dask workers run another engine kernel than this machine ({here}): "
