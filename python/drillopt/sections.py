@@ -537,6 +537,10 @@ class EnvelopeConfig(Section):
         turns sequential sampling off, otherwise it must be >= ``samples``.
     refine : int
         Bisection levels along the weight on bit between the frontier's bracketing points.
+    futility : bool
+        Stop a point's sequential sampling early when ``max_samples`` is predicted not to
+        decide it (every straddling quantile interval, narrowed by ``sqrt(n / max_samples)``
+        about its estimate, would still straddle its limit); the point stays undecided.
     """
 
     _name: ClassVar[str] = "envelope"
@@ -546,6 +550,7 @@ class EnvelopeConfig(Section):
     samples: int = _unit("-", minimum=1)
     max_samples: int = _unit("-")
     refine: int = _unit("-")
+    futility: bool = _unit("-")
 
     def _check(self) -> None:
         for name in ("rpm", "wob"):

@@ -66,6 +66,60 @@ def test_frontier_points_are_escalated(tmp_path, fake_engine, small):
     assert esc and all(p[1] >= 100.0 for p in esc)
 
 
+def _summary(n, *quantiles):
+    return {
+        "samples": n,
+        "quantiles": {
+            f"c{i}": {"value": v, "low": lo, "high": hi, "limit": 1.0, "status": st}
+            for i, (v, lo, hi, st) in enumerate(quantiles)
+        },
+    }
+
+
+def test_futility_predicts_whether_max_samples_can_decide():
+    from drillopt.robust import FEASIBLE, UNDECIDED
+    from drillopt.study.decide import futile
+
+    # at 40 of 160 samples an interval narrows by sqrt(1/4) = 1/2 about its estimate
+    near = _summary(40, (0.95, 0.8, 1.2, UNDECIDED))  # -> [0.875, 1.075]: still straddles
+    far = _summary(40, (0.6, 0.4, 1.3, UNDECIDED))  # -> [0.5, 0.95]: may clear the limit
+    assert futile(near, 160) and not futile(far, 160)
+    assert not futile(near, 40)  # the last size is never futile
+    # every straddling constraint must be hopeless; a settled one does not count
+    both = _summary(40, (0.95, 0.8, 1.2, UNDECIDED), (0.6, 0.4, 1.3, UNDECIDED))
+    assert not futile(both, 160)
+    assert futile(_summary(40, (0.95, 0.8, 1.2, UNDECIDED), (0.2, 0.1, 0.3, FEASIBLE)), 160)
+    assert not futile(_summary(40, (float("nan"), -float("inf"), float("inf"), UNDECIDED)), 160)
+
+
+def test_futility_stops_sampling_early_and_is_reported(tmp_path, make_engine, cfg):
+    import dataclasses
+
+    eng = make_engine()
+    on = dataclasses.replace(SETTINGS, futility=True)
+    off = dataclasses.replace(SETTINGS, futility=False)
+    run_envelope(cfg, tmp_path / "off", settings=off, progress=False)
+    n_off = len(eng.calls["monte_carlo"])
+    eng.calls["monte_carlo"].clear()
+    res = run_envelope(cfg, tmp_path / "on", settings=on, progress=False)
+    env = json.loads((tmp_path / "on" / "envelope.json").read_text())
+    stopped = [p for p in res.study.points if p.decision and p.decision.futile]
+    assert stopped and env["stopped_futile"] == len(stopped) and env["futility"] is True
+    for p in stopped:  # undecided, with fewer realizations than the maximum
+        assert p.decision.summary["feasible"] == 2 and p.decision.n < SETTINGS.max_samples
+    assert len(eng.calls["monte_carlo"]) < n_off
+
+
+def test_envelope_settings_do_not_enter_the_store_identity(tmp_path, fake_engine, small):
+    from drillopt.study.store import identity_fingerprint
+
+    cfg = small()
+    assert identity_fingerprint(cfg) == identity_fingerprint(
+        cfg.replace(**{"envelope.futility": False, "envelope.samples": 20})
+    )
+    assert identity_fingerprint(cfg) != identity_fingerprint(cfg.replace(**{"limits.risk": 0.2}))
+
+
 def test_bad_settings(tmp_path, fake_engine, cfg):
     bad = EnvelopeSettings(rpm=(100.0,), wob=(90.0,), samples=50, max_samples=20, refine=0)
     with pytest.raises(InvalidParameterError, match="envelope.max_samples"):

@@ -38,9 +38,11 @@ def test_feasible_everywhere_and_nowhere():
 
 def test_feasible_above_an_infeasible_point_is_beyond_the_frontier():
     # a non-monotone speed: the frontier is the first infeasible point above the feasible run
-    b = band(pts((90, F, 0.5, 1), (95, X, 1.1, 2), (100, F, 0.9, 3)))
+    b = band(pts((90, F, 0.5, 1), (95, X, 1.1, 2), (100, F, 0.9, 3), (105, X, 1.2, 4)))
     assert (b.wob_low, b.wob_high) == (90, 95)
     assert 90 <= b.wob_max <= 95
+    assert b.feasible_above == (100,)  # reported, not taken into the envelope
+    assert band(pts((90, F, 0.5, 1), (95, X, 1.1, 2))).feasible_above == ()
 
 
 def test_order_does_not_matter():

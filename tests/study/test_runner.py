@@ -144,6 +144,22 @@ def test_changed_config_is_refused(tmp_path, fake_engine, small):
         run_study(small(**{"study.seed": 8}), tmp_path / "s", progress=False)
 
 
+def test_store_of_an_older_identity_rule_is_reused(tmp_path, make_engine, small):
+    # a store whose fingerprint was taken by a rule that kept more keys: its stored config has
+    # this study's identity under the current rule, so it is resumed, not refused
+    eng = make_engine()
+    run_study(small(), tmp_path / "s", progress=False)
+    sj = tmp_path / "s" / "study.json"
+    content = json.loads(sj.read_text())
+    content["fingerprint"] = "0" * 64
+    sj.write_text(json.dumps(content))
+    eng.calls["monte_carlo"].clear()
+    eng.calls["simulate"].clear()
+    run_study(small(), tmp_path / "s", progress=False)
+    assert eng.calls == {"simulate": [], "monte_carlo": []}
+    assert json.loads(sj.read_text())["fingerprint"] != "0" * 64
+
+
 def test_foreign_directory_is_refused(tmp_path, fake_engine, small):
     (tmp_path / "s").mkdir()
     (tmp_path / "s" / "notes.txt").write_text("mine")

@@ -70,6 +70,7 @@ class PointDecision:
     n: int = 0
     summary: dict[str, Any] | None = None
     complete: bool = False  # nothing more to compute for this point
+    futile: bool = False  # growth stopped: max_samples is predicted not to decide it
 
 
 class Decider:
@@ -88,8 +89,10 @@ class Decider:
         take: Callable[[tuple[float, float], str, int], tuple[Mapping, Any]],
         errors: Callable[[tuple[float, float]], Mapping[str, float]],
         escalate: str,
+        futility: bool = False,
     ):
         st = config.study
+        self.futility = futility
         self.limits = config.limits
         self.sizes = sample_schedule(int(st.samples), int(st.max_samples))
         if escalate not in ("none", "optimum", "all"):
@@ -113,15 +116,27 @@ class Decider:
 
     def _grow(self, key, model: str, sizes: list[int]) -> tuple[int, dict | None, Request | None]:
         """The first size of ``sizes`` at which ``model`` is decided at ``key`` (or the last
-        size): ``(n, summary, None)`` when its realizations are stored, ``(n, None, request)``
-        when they must be computed first."""
+        size, or with ``futility`` the first size from which the last is predicted not to
+        decide it, :func:`futile`): ``(n, summary, None)`` when its realizations are stored,
+        ``(n, None, request)`` when they must be computed first."""
         for n in sizes:
             if self._available(key, model) < n:
                 return n, None, Request(key, model, n)
             s = self.summary(key, model, n)
             if is_decided(s["feasible"]) or n == sizes[-1]:
                 return n, s, None
+            if self.futility and futile(s, sizes[-1]):
+                return n, s, None
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def stopped_futile(self, d: PointDecision) -> bool:
+        """Whether the decision ``d`` stopped growing for futility (before the last size)."""
+        return bool(
+            self.futility
+            and d.summary is not None
+            and not is_decided(d.summary["feasible"])
+            and d.n < self.sizes[-1]
+        )
 
     # -- the rule --------------------------------------------------------------------------
 
@@ -172,6 +187,7 @@ class Decider:
             d.screen_n, d.screen = n, s
             d.final, d.reason = fidelity.screening_verdict(s, self._errors(k), self.limits)
             d.model, d.n, d.summary, d.complete = SCREEN, n, s, True
+            d.futile = self.stopped_futile(d)
         return dec, requests
 
     @staticmethod
@@ -230,6 +246,7 @@ class Decider:
         if req is not None:
             return [req]
         d.model, d.n, d.summary, d.complete = model, n, s, True
+        d.futile = self.stopped_futile(d)
         return []
 
     def _ladder(self, k, d: PointDecision, n0: int) -> str | None:
@@ -248,6 +265,26 @@ class Decider:
                 return tag  # the finer of the first two successive orders that agree
             prev_tag, prev = tag, s
         return self.ladder_tags[-1] if self.ladder_tags else SCREEN
+
+
+def futile(summary: Mapping[str, Any], n_max: int) -> bool:
+    """Whether ``n_max`` realizations are predicted not to decide an undecided point: every
+    quantile interval that straddles its limit would still straddle it once narrowed by
+    ``sqrt(n / n_max)`` about its estimate (a quantile interval's width shrinks as ``1/sqrt(n)``;
+    the estimate is taken to stay where it is)."""
+    n = int(summary["samples"])
+    if n >= n_max:
+        return False
+    r = math.sqrt(n / n_max)
+    for q in summary["quantiles"].values():
+        if q["status"] != UNDECIDED:
+            continue
+        v, lo, hi, lim = q["value"], q["low"], q["high"], q["limit"]
+        if not all(math.isfinite(x) for x in (v, lo, hi)):
+            return False
+        if not (v - r * (v - lo) <= lim <= v + r * (hi - v)):
+            return False  # this constraint could clear its limit at n_max
+    return True
 
 
 def point_status(d: PointDecision) -> int:

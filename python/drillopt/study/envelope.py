@@ -9,6 +9,9 @@ growable, crash-safe) and Dask execution. What differs:
 - **sequential sampling**: every point starts with ``envelope.samples`` realizations of the
   screening model and gets more (doubling, up to ``envelope.max_samples``) only while one of its
   quantile intervals straddles a limit: points far from every limit stop early;
+- **futility stopping** (``envelope.futility``): a point whose quantile intervals would still
+  straddle their limits at ``max_samples``, narrowed as ``1/sqrt(n)`` about their estimates,
+  stops growing and stays undecided (it widens the band, as it would at ``max_samples``);
 - **frontier points are decided by a converged model**: at each speed, the points between the
   last point decided feasible and the first decided infeasible whose screening decision is not
   final (:func:`drillopt.study.fidelity.screening_verdict`) are escalated, as in the study;
@@ -64,7 +67,8 @@ class EnvelopeSettings:
 
     ``rpm`` in RPM, ``wob`` in kN; ``samples`` the realizations of the first round at every
     point, ``max_samples`` the most a point gets, ``refine`` the bisection levels along the
-    weight on bit at each speed.
+    weight on bit at each speed, ``futility`` stops a point's sampling once ``max_samples`` is
+    predicted not to decide it (:func:`drillopt.study.decide.futile`).
     """
 
     rpm: tuple[float, ...] = tuple(80.0 + 2.0 * i for i in range(21))
@@ -72,6 +76,7 @@ class EnvelopeSettings:
     samples: int = 40
     max_samples: int = 200
     refine: int = 2
+    futility: bool = True
 
     @classmethod
     def from_config(cls, config: Config) -> EnvelopeSettings:
@@ -178,6 +183,10 @@ class EnvelopeResult:
                 "samples": st.samples,
                 "max_samples": st.max_samples,
                 "refine": st.refine,
+                "futility": bool(st.futility),
+                "stopped_futile": sum(
+                    1 for p in s.points if p.decision is not None and p.decision.futile
+                ),
                 "deterministic_model": s.config.study.deterministic_model,
                 "points": len(s.points),
                 "robust_points": sum(1 for p in s.points if p.decision is not None),
@@ -211,6 +220,7 @@ def _row(rpm: float, b: Band) -> dict[str, Any]:
         "J": b.J,
         "J_low": b.J_low,
         "beyond_range": b.top,
+        "feasible_above": list(b.feasible_above),
     }
 
 
@@ -304,7 +314,10 @@ def run_envelope(
         run_cfg, out, threads=threads, scheduler=scheduler, client=client,
         chunk_size=chunk_size, progress=progress,
     ) as (store, executor, version, show):  # fmt: skip
-        runner = _Runner(run_cfg, store, executor, robust=not deterministic_only, show=show)
+        runner = _Runner(
+            run_cfg, store, executor, robust=not deterministic_only, show=show,
+            futility=bool(st.futility),
+        )  # fmt: skip
         runner.add(grid_points(st.rpm, st.wob), 0)
         runner.compute(frontier_strategy)
         lim = run_cfg.limits

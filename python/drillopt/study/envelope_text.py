@@ -72,9 +72,30 @@ def format_envelope(result: Any) -> str:
                 f"(a point decided feasible: {_f(b.get('wob_low'), '.2f')} kN, J = "
                 f"{_f(b.get('J_low'))} m/s)"
             )
+    lines += _notes(env)
     if env.get("timings_s"):
         lines.append(timings_line(env["timings_s"]))
     return "\n".join(lines)
+
+
+def _notes(env: dict[str, Any]) -> list[str]:
+    """Sentences on the points stopped for futility and the feasible points above a frontier."""
+    out = []
+    if env.get("stopped_futile"):
+        out.append(
+            f"{env['stopped_futile']} point(s) stopped sampling before {env['max_samples']} "
+            "realizations: that many were predicted not to decide them (envelope.futility); "
+            "they stay undecided and widen their band."
+        )
+    for problem in ("robust", "deterministic"):
+        isl = [(r["rpm"], w) for r in env.get(problem) or [] for w in r.get("feasible_above", [])]
+        if isl:
+            out.append(
+                f"{problem}: feasible again above the frontier (not monotone in the weight on "
+                "bit; not part of the envelope): "
+                + ", ".join(f"{r:g} RPM / {_f(w, '.2f')} kN" for r, w in isl)
+            )
+    return out
 
 
 def consistency(env: dict[str, Any], summary: dict[str, Any]) -> dict[str, Any]:
@@ -109,7 +130,9 @@ def envelope_section(env: dict[str, Any], figs: dict[str, str] | None = None) ->
         f"({env.get('deterministic_model')}). Grid: {len(env['grid']['rpm'])} speeds x "
         f"{len(env['grid']['wob'])} weights on bit; every point starts with "
         f"{env['samples']} realizations and gets more (doubling, up to {env['max_samples']}) "
-        "only while a quantile interval straddles a limit; at each speed the points between "
+        "only while a quantile interval straddles a limit"
+        + (" and that many are predicted to decide it" if env.get("futility") else "")
+        + "; at each speed the points between "
         "the last one decided feasible and the first decided infeasible whose screening "
         "decision is within the reduced model's error of a limit are decided by a converged "
         f"model; {env['refine']} bisection levels along the weight on bit locate the frontier "
@@ -146,6 +169,9 @@ def envelope_section(env: dict[str, Any], figs: dict[str, str] | None = None) ->
             f"{_f(d.get('J'))} |"
         )
     L.append("")
+    notes = _notes(env)
+    if notes:
+        L += [f"- {n}" for n in notes] + [""]
     for key, cap in (
         ("map", "The envelope over the map of the quantile-to-limit ratio"),
         ("probability", "Probability of feasibility"),

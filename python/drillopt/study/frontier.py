@@ -12,7 +12,11 @@ weight on bit):
 - the frontier lies in ``[wob_low, wob_high]`` at the confidence of the decisions: undecided
   points (a confidence interval that straddles a limit) widen the band;
 - ``wob_max``: the estimate inside the band where the largest quantile-to-limit ratio crosses
-  1, by linear interpolation between the last point below 1 and the first above it.
+  1, by linear interpolation between the last point below 1 and the first above it;
+- ``feasible_above``: points above ``wob_high`` decided feasible again. The constraints are not
+  monotone everywhere (an irregular response can count fewer stress cycles at a higher weight
+  on bit); such points are reported, never taken into the envelope, whose weights on bit below
+  ``wob_low`` are all feasible.
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ class Band:
     J: float | None  # J at wob_max (interpolated)
     J_low: float | None  # J at wob_low (a point decided feasible)
     top: bool  # every point of the range is feasible: the frontier lies beyond it
+    feasible_above: tuple[float, ...] = ()  # points above wob_high decided feasible again
 
 
 def _interp(x0: float, y0: float, x1: float, y1: float, x: float) -> float:
@@ -74,8 +79,9 @@ def band(points: Sequence[FrontierPoint]) -> Band:
             return Band(p.wob, None, p.wob, p.J, p.J, True)
         return Band(wob_low, None, wob_low, J_low, J_low, False)
     wob_high = pts[high_i].wob
+    above = tuple(p.wob for p in pts[high_i + 1 :] if p.status == FEASIBLE)
     if low_i < 0:
-        return Band(None, wob_high, None, None, None, False)
+        return Band(None, wob_high, None, None, None, False, above)
     # the crossing of ratio = 1 between the last point below 1 and the first above it
     seg = pts[low_i : high_i + 1]
     wob_max, J = wob_low, J_low
@@ -85,4 +91,4 @@ def band(points: Sequence[FrontierPoint]) -> Band:
             wob_max = min(max(w, wob_low), wob_high)
             J = _interp(a.wob, a.J, b.wob, b.J, wob_max)
             break
-    return Band(wob_low, wob_high, wob_max, J, J_low, False)
+    return Band(wob_low, wob_high, wob_max, J, J_low, False, above)

@@ -56,7 +56,15 @@ def _log(enabled: bool, msg: str) -> None:
 class _Runner:
     """One study's points, models and decisions over the levels of its refinement."""
 
-    def __init__(self, config: Config, store: Store, executor: Any, robust: bool, show: bool):
+    def __init__(
+        self,
+        config: Config,
+        store: Store,
+        executor: Any,
+        robust: bool,
+        show: bool,
+        futility: bool = False,
+    ):
         self.config = config
         self.store = store
         self.executor = executor
@@ -74,6 +82,7 @@ class _Runner:
             take=self._take,
             errors=self._errors,
             escalate=str(st.escalate),
+            futility=futility,
         )
 
     # -- models and data -------------------------------------------------------------------

@@ -25,6 +25,7 @@ import math
 import os
 import warnings
 from collections.abc import Iterator, Mapping
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,9 @@ _LOCK = ".lock"
 
 #: Keys of the configuration a study may change between runs of the same store.
 GROWABLE = ("study.samples", "study.max_samples", "study.refine")
+#: Sections that do not enter a store's identity: ``[envelope]`` only chooses which points and
+#: realizations are computed (an envelope copies its grid and sample sizes into ``[study]``).
+UNSTORED_SECTIONS = ("envelope",)
 
 
 class StoreError(InvalidParameterError):
@@ -75,9 +79,15 @@ def drillopt_version() -> str:
 
 
 def identity_fingerprint(config: Config) -> str:
-    """sha256 of the configuration without the keys a study may grow (:data:`GROWABLE`)."""
-    base = Config.preset("paper").study
-    return config.replace(**{k: getattr(base, k.split(".")[1]) for k in GROWABLE}).fingerprint()
+    """sha256 of the configuration without the keys a study may grow (:data:`GROWABLE`) and
+    the sections that choose what is computed, not what a realization gives
+    (:data:`UNSTORED_SECTIONS`)."""
+    base = Config.preset("paper")
+    keys = {k: getattr(base.study, k.split(".")[1]) for k in GROWABLE}
+    for sec in UNSTORED_SECTIONS:
+        section = getattr(base, sec)
+        keys.update({f"{sec}.{f.name}": getattr(section, f.name) for f in fields(section)})
+    return config.replace(**keys).fingerprint()
 
 
 def atomic_write_text(path: Path, text: str) -> None:
@@ -154,12 +164,12 @@ class Store:
                     f"drillopt); this drillopt writes format {FORMAT_VERSION}. Use another "
                     "output directory, or delete it to start again."
                 )
-            if old.get("fingerprint") != self.fingerprint:
+            if old.get("fingerprint") != self.fingerprint and not self._same_identity(old):
                 raise StoreError(
                     f"{out} holds a different study: the configuration differs (fingerprint "
                     f"{str(old.get('fingerprint'))[:12]}... stored, {self.fingerprint[:12]}... "
-                    "now; only study.samples, study.max_samples and study.refine may change "
-                    "between runs). Results are never mixed: use another output directory, or "
+                    "now; only study.samples, study.max_samples, study.refine and the "
+                    "[envelope] section may change between runs). Results are never mixed: use another output directory, or "
                     f"delete {out} to start again (its config is in {out / CONFIG_TOML})."
                 )
             if old.get("version") != self.version:
@@ -184,6 +194,14 @@ class Store:
             "config": self.config.to_dict(),
         }
         atomic_write_text(out / STUDY_JSON, json.dumps(content, indent=2) + "\n")
+
+    def _same_identity(self, old: Mapping[str, Any]) -> bool:
+        """Whether the stored configuration has this study's identity under the current rule
+        (a store written by a drillopt whose fingerprint left out fewer keys)."""
+        try:
+            return identity_fingerprint(Config.from_dict(old["config"])) == self.fingerprint
+        except Exception:
+            return False
 
     def _lock(self) -> None:
         try:
