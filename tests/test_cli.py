@@ -594,6 +594,16 @@ def test_report_without_engine(small_study, tmp_path):
     assert "drillopt._core" in proc.stderr and "Traceback" not in proc.stderr
 
 
+def test_report_redraws_a_deleted_figure(small_study, tmp_path, capsys):
+    out = tmp_path / "study"
+    shutil.copytree(small_study, out)
+    assert main(["report", str(out)]) == 0  # up to date: nothing redrawn
+    fig = out / "figures" / "fig07_J_deterministic.png"
+    fig.unlink()
+    assert main(["report", str(out)]) == 0
+    assert fig.read_bytes().startswith(PNG_MAGIC)
+
+
 def test_report_of_a_directory_without_study(tmp_path, capsys):
     err = run_bad(["report", str(tmp_path)], capsys)
     assert "study.nc" in err

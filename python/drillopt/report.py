@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -505,10 +506,13 @@ def _dataset_of(result: Any):
 
 
 def _report_fresh(out: Path, summary: dict[str, Any]) -> bool:
-    """Whether ``out/report.md`` already reports this very summary (nothing to redo)."""
+    """Whether ``out/report.md`` already reports this very summary and every figure it shows
+    exists (nothing to redo)."""
     path = out / "report.md"
     try:
-        tail = path.read_text(encoding="utf-8")[-200:]
+        text = path.read_text(encoding="utf-8")
     except OSError:
         return False
-    return f"<!-- drillopt report of summary {summary_mark(summary)} -->" in tail
+    if f"<!-- drillopt report of summary {summary_mark(summary)} -->" not in text[-200:]:
+        return False
+    return all((out / f).is_file() for f in re.findall(r"\]\((figures/[^)]+)\)", text))

@@ -38,8 +38,10 @@ def plot_rom_error(ds) -> Figure:
     %, the value written in each cell). Cells where the deterministic feasibility differs
     between the two models are framed in black."""
     rpms, wobs, index = _grid(ds)
-    fig = Figure(figsize=(13.0, 7.5), layout="constrained")
-    axes = fig.subplots(2, 3)
+    # fixed margins: the constrained layout of six panels with colour bars costs a second
+    fig = Figure(figsize=(13.0, 7.5))
+    axes = fig.subplots(2, 3, gridspec_kw={"left": 0.05, "right": 0.98, "bottom": 0.08,
+                                           "top": 0.9, "wspace": 0.35, "hspace": 0.4})  # fmt: skip
     flip = None
     if "feasible_deterministic_full" in ds and "feasible_deterministic_reduced" in ds:
         flip = ds.feasible_deterministic_full.values != ds.feasible_deterministic_reduced.values
@@ -66,7 +68,7 @@ def plot_rom_error(ds) -> Figure:
                         va="center", fontsize=7)  # fmt: skip
             if flip is not None and flip[i]:
                 ax.add_patch(_frame(x, y))
-        fig.colorbar(im, ax=ax, shrink=0.8)
+        fig.colorbar(im, ax=ax, shrink=0.8, pad=0.02)
     fig.suptitle(
         "Mean-model certificate: relative error of the reduced model against the full-order "
         "model (framed: deterministic feasibility flips)"

@@ -435,6 +435,8 @@ def figure_jobs(ds) -> dict[str, Any]:
 
 #: Resolution of the saved figures (dots per inch).
 DPI = 110
+#: Relative drawing cost of the slow figures (measured; the others count 1).
+_COST = {"rom_error": 3, "convergence": 3, "certificate": 2, "fig15": 2}
 
 _JOBS: dict[str, Any] = {}
 
@@ -463,7 +465,8 @@ def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = N
     with several cores, in forked worker processes (the figures are independent). Returns
     ``{key: path}`` of the figures written."""
     global _JOBS
-    items = [(k, str(paths[k])) for k in jobs]
+    # the slowest figures first, so that the workers finish together
+    items = sorted(((k, str(paths[k])) for k in jobs), key=lambda it: -_COST.get(it[0], 1))
     if workers is None:
         workers = min(len(items), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
                       else (os.cpu_count() or 1))  # fmt: skip
