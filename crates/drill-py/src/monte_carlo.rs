@@ -2,6 +2,7 @@
 //! released; the calling thread reports progress and watches for Ctrl-C.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::mpsc::{self, RecvTimeoutError};
 use std::time::Duration;
 
 use drill_core::{McOptions, McOutput, Metrics};
@@ -14,7 +15,8 @@ use crate::params::parse;
 
 /// runs `work` on a worker thread with the GIL released; meanwhile, every 50 ms, checks for
 /// Ctrl-C and calls `progress(done)` when `done` changed. a Python error there sets `cancel`
-/// and is returned once the worker stops.
+/// and is returned once the worker stops. the calling thread wakes as soon as the worker is
+/// done (not at the next 50 ms tick).
 fn with_progress<T: Send>(
     py: Python<'_>,
     progress: Option<&Py<PyAny>>,
@@ -24,11 +26,19 @@ fn with_progress<T: Send>(
 ) -> PyResult<T> {
     let (out, py_err) = py.detach(|| {
         std::thread::scope(|s| {
-            let worker = s.spawn(work);
+            let (tx, rx) = mpsc::channel();
+            s.spawn(move || {
+                // the receiver lives until the scope ends.
+                let _ = tx.send(work());
+            });
             let mut py_err: Option<PyErr> = None;
             let mut reported = usize::MAX;
-            while !worker.is_finished() {
-                std::thread::sleep(Duration::from_millis(50));
+            loop {
+                match rx.recv_timeout(Duration::from_millis(50)) {
+                    Ok(out) => break (out, py_err),
+                    Err(RecvTimeoutError::Disconnected) => panic!("monte carlo worker panicked"),
+                    Err(RecvTimeoutError::Timeout) => {}
+                }
                 if py_err.is_some() {
                     continue;
                 }
@@ -48,7 +58,6 @@ fn with_progress<T: Send>(
                     py_err = Some(e);
                 }
             }
-            (worker.join().expect("monte carlo worker panicked"), py_err)
         })
     });
     match py_err {

@@ -149,8 +149,7 @@ impl Task for Single<'_> {
                     let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
                     return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
                 }
-                let mut batch =
-                    TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
+                let mut batch = TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
                 alone(kernel, Lane { run, solver, s0 }, &mut batch)
             }
         }
