@@ -6,6 +6,9 @@ mod common;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 use common::{default, mc, mc_with, paper, short, strip};
+use drill_core::modal::DynamicModel;
+use drill_core::run::run;
+use drill_core::uncertainty::Germs;
 use drill_core::{run_monte_carlo, simulate, McOptions, Record};
 
 #[test]
@@ -121,4 +124,40 @@ fn a_realization_that_reaches_stick_converges() {
     );
     assert!(m.stick_fraction > 0.0);
     assert!(m.rate_of_penetration.is_finite() && m.rate_of_penetration > 0.0);
+}
+
+#[test]
+fn simulate_from_the_cache_gives_the_bits_of_a_fresh_model() {
+    // the reduced models in both bases and the full-order model; each point asked again
+    // after another one, with another record, and with settings outside the cache's key.
+    let mut ff = short(paper());
+    ff.model.kind = drill_core::params::ModelKind::Full;
+    for p in [short(paper()), short(default()), ff] {
+        let fresh = |p: &drill_core::Params, rpm: f64, wob: f64, record: Record| {
+            let model = DynamicModel::new(p, rpm, wob).unwrap();
+            let mut s = run(p, &model, &Germs::default(), record, None).unwrap();
+            s.metrics = strip(s.metrics);
+            s
+        };
+        let cached = |p: &drill_core::Params, rpm: f64, wob: f64, record: Record| {
+            let mut s = simulate(p, rpm, wob, record).unwrap();
+            s.metrics = strip(s.metrics);
+            s
+        };
+        let mut q = p.clone();
+        q.integration.duration = 15.0;
+        q.integration.window_end = 15.0;
+        q.integration.newton_tolerance *= 0.5;
+        for (p, rpm, wob, record) in [
+            (&p, 100.0, 100e3, Record::All),
+            (&p, 120.0, 110e3, Record::Nothing),
+            (&p, 100.0, 100e3, Record::All),
+            (&p, 100.0, 100e3, Record::BitSpeed),
+            (&q, 100.0, 100e3, Record::All),
+        ] {
+            let (a, b) = (cached(p, rpm, wob, record), fresh(p, rpm, wob, record));
+            assert_eq!(a.metrics, b.metrics, "{rpm} RPM, {wob} N, {record:?}");
+            assert_eq!(a.history, b.history, "{rpm} RPM, {wob} N, {record:?}");
+        }
+    }
 }

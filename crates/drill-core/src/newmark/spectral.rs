@@ -15,6 +15,8 @@
 //! safely diagonalisable keeps the dense step). the block loop itself is
 //! [`crate::kernels::blocks`].
 
+use std::sync::Arc;
+
 use super::block_form::{block_diagonalise, BlockForm};
 use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA};
 use crate::error::Result;
@@ -93,11 +95,29 @@ impl Basis {
     }
 }
 
+/// what the steps of a model share, whatever their start: the block coefficients, the
+/// reconstruction of `q`, and `Q⁻¹` with the forms on `z` (to start from another state).
+#[derive(Debug)]
+struct Shared {
+    coef: Vec<Blocks>,
+    /// `q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f`: the rows of `R` by groups, each row in the
+    /// memory order of the `z` of the block state.
+    recon: RowGroups,
+    recon0: Vec<f64>,
+    recon1: Vec<f64>,
+    recon_g: [Vec<f64>; 2],
+    n: usize,
+    dt: f64,
+    qinv: Vec<f64>,
+    nb: usize,
+    rows_z: [ZVec; ROWS],
+}
+
 /// the recurrence in block-diagonal form of one realization, with its state: a lane of a
-/// [`SpectralBatch`].
+/// [`SpectralBatch`]. cloning it shares its coefficients.
 #[derive(Debug, Clone)]
 pub struct SpectralStepper {
-    coef: Vec<Blocks>,
+    shared: Arc<Shared>,
     state: Vec<BlockState>,
     /// `rows · Q⁻¹ E g_k`: how a bit force moves each form of the next step.
     row_input: [[f64; 2]; ROWS],
@@ -106,13 +126,6 @@ pub struct SpectralStepper {
     constant: [f64; ROWS],
     slope: [f64; ROWS],
     force: [[f64; 2]; 3],
-    /// `q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f`: the rows of `R` by groups, each row in the
-    /// memory order of the `z` of `state`.
-    recon: RowGroups,
-    recon0: Vec<f64>,
-    recon1: Vec<f64>,
-    recon_g: [Vec<f64>; 2],
-    n: usize,
     /// the forms at the first predictor.
     value: [f64; ROWS],
     schedule: Schedule,
@@ -188,7 +201,7 @@ impl SpectralStepper {
         }
         let form = block_diagonalise(&t, m)?;
         let nb = form.blocks.len().div_ceil(LANES) * LANES;
-        let basis = Basis { form, m, nb };
+        let mut basis = Basis { form, m, nb };
 
         // the forms, as rows on x: the bit velocities y_lin = P ṽ + Δt/2 P a_lin, then the
         // displacements ℓ q_{n+1} = ℓ q̃ + Δt²/4 ℓ (a_lin + G f); ℓ A as a row on x.
@@ -235,19 +248,6 @@ impl SpectralStepper {
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
-        // the first predictor x_1 from the initial state.
-        let (q0, v0, a0) = (&start.q, &start.v, &start.a);
-        let x1: Vec<f64> = (0..m)
-            .map(|j| {
-                if j < n {
-                    q0[j] + dt * v0[j] + qdt * a0[j]
-                } else {
-                    v0[j - n] + hdt * a0[j - n]
-                }
-            })
-            .collect();
-        let z = basis.vector(&x1);
-        let value: [f64; ROWS] = std::array::from_fn(|k| zdot(&rows_z[k], &z));
         // reconstruction of q_{n+1}: ([I | 0] - Δt²/4 A) Q, each row in the memory order of
         // `BlockState::z` (per chunk, LANES first then LANES second components).
         let r: Vec<f64> = (0..n * m)
@@ -265,7 +265,6 @@ impl SpectralStepper {
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
         let mut coef = vec![Blocks::default(); chunks];
-        let mut state = vec![BlockState::default(); chunks];
         let blocks = &basis.form.blocks;
         for k in 0..nb {
             let (ch, l) = (k / LANES, k % LANES);
@@ -282,17 +281,10 @@ impl SpectralStepper {
                 for (row, rz) in c.rows.iter_mut().zip(&rows_z) {
                     row[comp][l] = rz[k][comp];
                 }
-                // u holds the first predictor (no bit force is pending: `last` = 0)
-                state[ch].u[comp][l] = z[k][comp];
             }
         }
-        Ok(Self {
+        let shared = Shared {
             coef,
-            state,
-            row_input,
-            constant,
-            slope,
-            force,
             recon,
             recon0: af.iter().map(|x| qdt * x).collect(),
             recon1: at_omega.iter().map(|x| qdt * x).collect(),
@@ -301,10 +293,71 @@ impl SpectralStepper {
                 g[1].iter().map(|x| qdt * x).collect(),
             ],
             n,
-            value,
+            dt,
+            qinv: std::mem::take(&mut basis.form.qinv),
+            nb,
+            rows_z,
+        };
+        let template = Self {
+            shared: Arc::new(shared),
+            state: Vec::new(),
+            row_input,
+            constant,
+            slope,
+            force,
+            value: [0.0; ROWS],
             schedule,
             kernel,
-        })
+        };
+        Ok(template.restart(start))
+    }
+
+    /// the same recurrence from the start `start`, with the coefficients shared.
+    #[inline(always)]
+    pub fn restart(&self, start: &State) -> Self {
+        let sh = &*self.shared;
+        let (n, dt) = (sh.n, sh.dt);
+        let m = 2 * n;
+        let (qdt, hdt) = (NEWMARK_BETA * dt * dt, 0.5 * dt);
+        // the first predictor x_1 from the initial state, in the z basis: `Q⁻¹ x_1`.
+        let (q0, v0, a0) = (&start.q, &start.v, &start.a);
+        let x1: Vec<f64> = (0..m)
+            .map(|j| {
+                if j < n {
+                    q0[j] + dt * v0[j] + qdt * a0[j]
+                } else {
+                    v0[j - n] + hdt * a0[j - n]
+                }
+            })
+            .collect();
+        let mut z = vec![[0.0; 2]; sh.nb];
+        for r in 0..m {
+            z[r / 2][r % 2] = (0..m).map(|c| sh.qinv[r * m + c] * x1[c]).sum::<f64>();
+        }
+        let value: [f64; ROWS] = std::array::from_fn(|k| zdot(&sh.rows_z[k], &z));
+        // u holds the first predictor (no bit force is pending: `last` = 0).
+        let mut state = vec![BlockState::default(); sh.nb / LANES];
+        for (k, zk) in z.iter().enumerate() {
+            for (comp, x) in zk.iter().enumerate() {
+                state[k / LANES].u[comp][k % LANES] = *x;
+            }
+        }
+        Self {
+            shared: self.shared.clone(),
+            state,
+            value,
+            ..*self
+        }
+    }
+
+    /// this stepper for a run with `schedule` and `kernel` (the coefficients do not depend on
+    /// them).
+    pub fn for_run(&self, schedule: Schedule, kernel: Kernel) -> Self {
+        Self {
+            schedule,
+            kernel,
+            ..self.clone()
+        }
     }
 
     /// `q_{n+1}` from the state `z` of the current step, at `t` with the bit forces `f`.
@@ -314,13 +367,14 @@ impl SpectralStepper {
         for st in &self.state {
             z.extend_from_slice(st.z.as_flattened());
         }
-        self.recon.chunked_dots(z, 2 * LANES, q);
-        for (i, qi) in q.iter_mut().enumerate().take(self.n) {
+        let sh = &*self.shared;
+        sh.recon.chunked_dots(z, 2 * LANES, q);
+        for (i, qi) in q.iter_mut().enumerate().take(sh.n) {
             *qi = *qi
-                + self.recon0[i]
-                + self.recon1[i] * t
-                + self.recon_g[0][i] * force
-                + self.recon_g[1][i] * torque;
+                + sh.recon0[i]
+                + sh.recon1[i] * t
+                + sh.recon_g[0][i] * force
+                + sh.recon_g[1][i] * torque;
         }
     }
 
@@ -403,7 +457,7 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
         for (l, s) in self.lanes.iter_mut().enumerate() {
             if (live >> l) & 1 != 0 {
                 let last = [self.last[0].lane(l), self.last[1].lane(l)];
-                let acc = blocks::advance::<F>(self.kernel, &s.coef, &mut s.state, last, t);
+                let acc = blocks::advance::<F>(self.kernel, &s.shared.coef, &mut s.state, last, t);
                 for (a, x) in self.acc_lanes.iter_mut().zip(acc) {
                     a[l] = x;
                 }

@@ -7,6 +7,7 @@
 //! step of the full-order model, and computes its metrics on the window at every step.
 
 pub mod batch;
+pub mod cache;
 pub mod montecarlo;
 pub(crate) mod setup;
 pub(crate) mod time_loop;
@@ -28,10 +29,70 @@ use crate::uncertainty::Germs;
 use setup::{bit_solver, dense_system, output_rows, tri_system};
 use time_loop::{Lane, TimeLoop};
 
-/// the deterministic run at `rpm` (rev/min) and reaction `f_c = wob` (N).
+/// the deterministic run at `rpm` (rev/min) and reaction `f_c = wob` (N): its model and mean
+/// step from the process-wide [`cache`] (built on the first call at this point).
 pub fn simulate(params: &Params, rpm: f64, wob: f64, record: Record) -> Result<Simulation> {
-    let model = DynamicModel::new(params, rpm, wob)?;
-    run(params, &model, &Germs::default(), record, None)
+    let kernel = kernels::active()?;
+    let entry = cache::entry(params, rpm, wob, kernel)?;
+    let mean = entry.mean(params, kernel)?;
+    kernels::dispatch(
+        kernel,
+        Mean {
+            params,
+            entry: &entry,
+            mean,
+            record,
+        },
+    )
+}
+
+/// the run of a cached model's mean step, as a [`Task`].
+struct Mean<'m> {
+    params: &'m Params,
+    entry: &'m cache::Entry,
+    mean: &'m cache::MeanStep,
+    record: Record,
+}
+
+impl Task for Mean<'_> {
+    type Output = Result<Simulation>;
+
+    #[inline(always)]
+    fn run(self, kernel: Kernel) -> Self::Output {
+        let Self {
+            params,
+            entry,
+            mean,
+            record,
+        } = self;
+        let model = &entry.model;
+        let law = BitRock::new(&params.bit_rock, None);
+        let run = Run::new(params, model, &entry.rows, record, None);
+        let drive = run.drive();
+        match mean {
+            cache::MeanStep::Reduced {
+                sys,
+                spectral,
+                start,
+            } => {
+                let solver = bit_solver(params, model, sys, law);
+                let s0 = start.clone();
+                if let Some(tpl) = spectral {
+                    let stepper = tpl.for_run(drive.schedule, kernel);
+                    let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
+                    return alone(kernel, Lane { run, solver, s0 }, &mut batch);
+                }
+                let stepper = NewmarkStepper::new(sys, &drive, s0.state.clone());
+                alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
+            }
+            cache::MeanStep::Full { sys, start } => {
+                let solver = bit_solver(params, model, sys, law);
+                let s0 = start.clone();
+                let mut batch = TriBatch::<f64, 1>::new(sys, [&drive], [&model.load], [&s0.state]);
+                alone(kernel, Lane { run, solver, s0 }, &mut batch)
+            }
+        }
+    }
 }
 
 /// how the linear part of a reduced model's step is computed: both give the same
