@@ -147,6 +147,16 @@ def test_strategy_picks_the_lowest_unsettled_point_above_the_feasible_run():
     other = [(110.0, 90.0), (110.0, 95.0)]
     dec.update({other[0]: d(True, 1), other[1]: d(False, 2)})
     assert frontier_strategy(dec, keys + other) == [keys[2], other[1]]
+    # a point that the converged model leaves undecided fixes the band's lower end: the points
+    # above it are not escalated, and count as undecided in the band until one is settled
+    keys5 = [*keys[:3], (100.0, 102.5), keys[3]]
+    dec[keys5[3]] = d(False, 0)
+    dec[keys[2]].escalated = dec[keys[2]].complete = True
+    dec[keys[2]].summary = {"feasible": 2}
+    assert frontier_strategy(dec, keys5) == []
+    from drillopt.study.envelope import _band_status
+
+    assert [_band_status(dec[k]) for k in keys5] == [1, 1, 2, 2, 0]
 
 
 def test_consistency_with_a_study():

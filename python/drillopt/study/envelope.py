@@ -14,7 +14,9 @@ growable, crash-safe) and Dask execution. What differs:
   stops growing and stays undecided (it widens the band, as it would at ``max_samples``);
 - **frontier points are decided by a converged model**: at each speed, the points between the
   last point decided feasible and the first decided infeasible whose screening decision is not
-  final (:func:`drillopt.study.fidelity.screening_verdict`) are escalated, as in the study;
+  final (:func:`drillopt.study.fidelity.screening_verdict`) are escalated, as in the study, from
+  the lowest up to the first one that the converged model leaves undecided (the band's lower
+  end is then fixed; its upper end is the first settled infeasible point);
 - **refinement along the weight on bit**: ``envelope.refine`` levels of bisection between the
   frontier's bracketing points locate it between grid points.
 
@@ -39,7 +41,7 @@ import numpy as np
 from drillopt.api import check_int as _check_int
 from drillopt.config import Config
 from drillopt.errors import InvalidParameterError
-from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, limits_of
+from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, UNDECIDED, limits_of
 
 from .decide import PointDecision
 from .envelope_text import format_envelope, write_envelope_report
@@ -112,7 +114,10 @@ def _status(d: PointDecision) -> int | None:
 def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list[Any]:
     """The envelope's escalation rounds: at each speed (the speeds are independent, so
     together), the lowest point between the last point settled feasible and the first settled
-    infeasible that is not settled yet."""
+    infeasible that is not settled yet. A speed stops at its first point that a converged
+    model leaves undecided: the band's lower end is then fixed, and its upper end is the first
+    settled infeasible point above (the unsettled points between count as undecided,
+    :func:`_band_status`)."""
     by_rpm: dict[float, list[Any]] = defaultdict(list)
     for k in keys:
         by_rpm[k[0]].append(k)
@@ -131,7 +136,16 @@ def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list
                 break
             if s is None:  # escalated, not complete yet: its outcome moves the bracket
                 break
+            if dec[k].escalated:  # left undecided by a converged model: the lower end is fixed
+                break
     return out
+
+
+def _band_status(d: PointDecision) -> int:
+    """A point's status in a band: its settled decision (:func:`_status`), UNDECIDED while
+    it is not settled (a screening decision within the reduced model's error of a limit)."""
+    s = _status(d)
+    return UNDECIDED if s is None else s
 
 
 @dataclass
@@ -231,7 +245,7 @@ def _robust_bands(points: list[PointResult], limits: Any) -> dict[float, Band]:
         if d is None or d.summary is None:
             continue
         s = d.summary
-        by[p.rpm].append(FrontierPoint(p.wob, s["feasible"], _ratio(s, limits), s["J"]["value"]))
+        by[p.rpm].append(FrontierPoint(p.wob, _band_status(d), _ratio(s, limits), s["J"]["value"]))
     return {r: band(v) for r, v in sorted(by.items())}
 
 

@@ -9,10 +9,12 @@ soon as it is complete, so that the runner can journal it at once.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import json
 import os
 import sys
+import threading
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
@@ -161,6 +163,18 @@ def _cores() -> int:
         return os.cpu_count() or 1
 
 
+#: Realizations of a local Monte Carlo piece (a multiple of the eight lanes of a batch).
+LOCAL_PIECE = 40
+
+
+def _pieces(job: McJob, size: int) -> list[McJob]:
+    """``job`` cut into consecutive pieces of at most ``size`` realizations."""
+    return [
+        dataclasses.replace(job, first=f, count=min(size, job.first + job.count - f))
+        for f in range(job.first, job.first + job.count, size)
+    ]
+
+
 class _Bar:
     """A tqdm bar (a callable ``(done) -> None``) or nothing."""
 
@@ -170,6 +184,10 @@ class _Bar:
             from tqdm.auto import tqdm
 
             self.bar = tqdm(total=total, desc=desc, unit="real", leave=False)
+
+    @property
+    def n(self) -> int:
+        return int(self.bar.n) if self.bar is not None else 0
 
     def __call__(self, done: int) -> None:
         if self.bar is not None:
@@ -182,7 +200,10 @@ class _Bar:
 
 class LocalExecutor:
     """This machine: deterministic runs side by side (one per core, the engine releases the
-    GIL), each Monte Carlo job on ``threads`` engine threads (default: all cores)."""
+    GIL); Monte Carlo jobs cut into pieces of at most :data:`LOCAL_PIECE` realizations, run
+    side by side on one engine thread each when there are at least as many pieces as cores,
+    else one after the other on ``threads`` engine threads (default: all cores). Realization
+    ``i`` depends on the seed and ``i`` alone, so the pieces give the bits of one call."""
 
     def __init__(self, threads: int | None = None, show: bool = False):
         self.threads = threads
@@ -202,6 +223,40 @@ class LocalExecutor:
                     fut.cancel()
 
     def monte_carlo(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
+        cores = self.threads or _cores()
+        pieces = [p for j in jobs for p in _pieces(j, LOCAL_PIECE)]
+        if cores <= 1 or len(pieces) < cores:
+            yield from self._one_by_one(jobs)
+            return
+        bar = _Bar(self.show, sum(p.count for p in pieces), f"{len(jobs)} Monte Carlo job(s)")
+        lock = threading.Lock()
+
+        def piece(job: McJob) -> dict[str, Any]:
+            seen = [0]
+
+            def progress(done: int) -> None:
+                with lock:
+                    bar(bar.n + int(done) - seen[0])
+                    seen[0] = int(done)
+
+            return mc_task(
+                job.cfg_json, job.key[0], job.key[1], job.seed, job.first, job.count, 1,
+                progress=progress if bar.bar is not None else None,
+            )  # fmt: skip
+
+        try:
+            with ThreadPoolExecutor(max_workers=cores) as pool:
+                futures = {pool.submit(piece, p): p for p in pieces}
+                try:
+                    for fut in as_completed(futures):
+                        yield futures[fut], fut.result()
+                finally:
+                    for fut in futures:
+                        fut.cancel()
+        finally:
+            bar.close()
+
+    def _one_by_one(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
         for j in jobs:
             bar = _Bar(self.show, j.count, f"{j.model} rpm={j.key[0]:g} wob={j.key[1]:g}")
             try:
