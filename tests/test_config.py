@@ -87,6 +87,8 @@ ARCHITECTURE_VALUES = {
         "samples": 40,
         "max_samples": 200,
         "refine": 2,
+        "refine_robust": 1,
+        "futility": True,
     },
 }
 #: What the default preset changes (docs/verification.md, SPEC section 6).

@@ -536,7 +536,10 @@ class EnvelopeConfig(Section):
         The most realizations a point gets while a quantile interval straddles a limit; 0
         turns sequential sampling off, otherwise it must be >= ``samples``.
     refine : int
-        Bisection levels along the weight on bit between the frontier's bracketing points.
+        Bisection levels along the weight on bit between the deterministic frontier's
+        bracketing points (deterministic runs only: cheap).
+    refine_robust : int
+        The same for the robust frontier (each new point is a Monte Carlo, often escalated).
     futility : bool
         Stop a point's sequential sampling early when ``max_samples`` is predicted not to
         decide it (every straddling quantile interval, narrowed by ``sqrt(n / max_samples)``
@@ -550,6 +553,7 @@ class EnvelopeConfig(Section):
     samples: int = _unit("-", minimum=1)
     max_samples: int = _unit("-")
     refine: int = _unit("-")
+    refine_robust: int = _unit("-")
     futility: bool = _unit("-")
 
     def _check(self) -> None:

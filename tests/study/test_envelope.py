@@ -92,22 +92,26 @@ def test_futility_predicts_whether_max_samples_can_decide():
     assert not futile(_summary(40, (float("nan"), -float("inf"), float("inf"), UNDECIDED)), 160)
 
 
-def test_futility_stops_sampling_early_and_is_reported(tmp_path, make_engine, cfg):
-    import dataclasses
-
+def test_futility_stops_sampling_early_and_is_reported(tmp_path, make_engine, small):
+    # at 120 RPM the fake full-order damage 0.1 ss^3 reaches 0.103 near 98 kN: the frontier
+    # point's interval straddles the limit and would still straddle it at 320 realizations
     eng = make_engine()
-    on = dataclasses.replace(SETTINGS, futility=True)
-    off = dataclasses.replace(SETTINGS, futility=False)
+    cfg = small(**{"limits.damage_max": 0.103})
+    grid = {"rpm": (120.0,), "wob": tuple(96.0 + i for i in range(9)), "refine": 0}
+    on = EnvelopeSettings(**grid, samples=40, max_samples=320, refine_robust=0, futility=True)
+    off = EnvelopeSettings(**grid, samples=40, max_samples=320, refine_robust=0, futility=False)
     run_envelope(cfg, tmp_path / "off", settings=off, progress=False)
-    n_off = len(eng.calls["monte_carlo"])
+    n_off = sum(c[4] for c in eng.calls["monte_carlo"])  # realizations computed
     eng.calls["monte_carlo"].clear()
     res = run_envelope(cfg, tmp_path / "on", settings=on, progress=False)
+    n_on = sum(c[4] for c in eng.calls["monte_carlo"])
     env = json.loads((tmp_path / "on" / "envelope.json").read_text())
     stopped = [p for p in res.study.points if p.decision and p.decision.futile]
     assert stopped and env["stopped_futile"] == len(stopped) and env["futility"] is True
     for p in stopped:  # undecided, with fewer realizations than the maximum
-        assert p.decision.summary["feasible"] == 2 and p.decision.n < SETTINGS.max_samples
-    assert len(eng.calls["monte_carlo"]) < n_off
+        assert p.decision.summary["feasible"] == 2 and p.decision.n < 320
+    assert n_on < n_off
+    assert "predicted not to decide" in format_envelope(res)
 
 
 def test_envelope_settings_do_not_enter_the_store_identity(tmp_path, fake_engine, small):
@@ -118,6 +122,18 @@ def test_envelope_settings_do_not_enter_the_store_identity(tmp_path, fake_engine
         cfg.replace(**{"envelope.futility": False, "envelope.samples": 20})
     )
     assert identity_fingerprint(cfg) != identity_fingerprint(cfg.replace(**{"limits.risk": 0.2}))
+
+
+def test_robust_and_deterministic_refinement_levels(tmp_path, fake_engine, cfg):
+    import dataclasses
+
+    st = dataclasses.replace(SETTINGS, refine=2, refine_robust=0)
+    res = run_envelope(cfg, tmp_path / "e", settings=st, progress=False)
+    refined = [p for p in res.study.points if p.level > 0]
+    assert refined and all(p.decision is None for p in refined)  # deterministic runs only
+    assert max(p.level for p in refined) == 2
+    env = json.loads((tmp_path / "e" / "envelope.json").read_text())
+    assert (env["refine"], env["refine_robust"]) == (2, 0)
 
 
 def test_bad_settings(tmp_path, fake_engine, cfg):

@@ -90,9 +90,11 @@ class Decider:
         errors: Callable[[tuple[float, float]], Mapping[str, float]],
         escalate: str,
         futility: bool = False,
+        grow_unsettled: bool = True,
     ):
         st = config.study
         self.futility = futility
+        self.grow_unsettled = grow_unsettled
         self.limits = config.limits
         self.sizes = sample_schedule(int(st.samples), int(st.max_samples))
         if escalate not in ("none", "optimum", "all"):
@@ -136,6 +138,7 @@ class Decider:
             and d.summary is not None
             and not is_decided(d.summary["feasible"])
             and d.n < self.sizes[-1]
+            and (d.escalated or self.grow_unsettled or d.final)
         )
 
     # -- the rule --------------------------------------------------------------------------
@@ -162,25 +165,32 @@ class Decider:
             return dec, requests
         # 2. escalation, in the rounds the strategy chooses (the points of a round together)
         escalated: list[Any] = []
+        default = self.unsettled if self.escalate == "all" else self.optimum_candidate
+        strat = strategy or default
         while True:
             pending = [r for k in escalated for r in self._escalation(k, dec[k])]
-            if pending:
+            # a strategy that waits by itself for the outcomes it depends on (``concurrent``)
+            # names new points while others are still computing: fewer, fuller rounds
+            if pending and not getattr(strat, "concurrent", False):
                 return dec, pending
-            if self.escalate == "none":
-                break
-            default = self.unsettled if self.escalate == "all" else self.optimum_candidate
-            new = (strategy or default)(dec, keys)
+            new = [] if self.escalate == "none" else [
+                k for k in strat(dec, keys) if not dec[k].escalated
+            ]  # fmt: skip
             if not new:
+                if pending:
+                    return dec, pending
                 break
             for k in new:
                 dec[k].escalated = True
                 escalated.append(k)
-        # 3. the points decided by the screening model: its own doubling rounds
+        # 3. the points decided by the screening model: its own doubling rounds (without
+        #    ``grow_unsettled``, only for the points whose first round is final)
         for k in keys:
             d = dec[k]
             if d.escalated:
                 continue
-            n, s, req = self._grow(k, SCREEN, self.sizes)
+            sizes = self.sizes if (self.grow_unsettled or d.final) else self.sizes[:1]
+            n, s, req = self._grow(k, SCREEN, sizes)
             if req is not None:
                 requests.append(req)
                 continue

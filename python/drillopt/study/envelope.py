@@ -17,8 +17,9 @@ growable, crash-safe) and Dask execution. What differs:
   final (:func:`drillopt.study.fidelity.screening_verdict`) are escalated, as in the study, from
   the lowest up to the first one that the converged model leaves undecided (the band's lower
   end is then fixed; its upper end is the first settled infeasible point);
-- **refinement along the weight on bit**: ``envelope.refine`` levels of bisection between the
-  frontier's bracketing points locate it between grid points.
+- **refinement along the weight on bit**: ``envelope.refine`` (deterministic) and
+  ``envelope.refine_robust`` levels of bisection between the frontier's bracketing points
+  locate it between grid points.
 
 The deterministic envelope is the same construction on the deterministic runs of the model
 that decides the deterministic problem (``study.deterministic_model``).
@@ -68,8 +69,9 @@ class EnvelopeSettings:
     """The envelope's grid and sampling (the ``[envelope]`` section of the configuration).
 
     ``rpm`` in RPM, ``wob`` in kN; ``samples`` the realizations of the first round at every
-    point, ``max_samples`` the most a point gets, ``refine`` the bisection levels along the
-    weight on bit at each speed, ``futility`` stops a point's sampling once ``max_samples`` is
+    point, ``max_samples`` the most a point gets, ``refine`` and ``refine_robust`` the bisection
+    levels along the weight on bit at each speed of the deterministic and the robust frontier,
+    ``futility`` stops a point's sampling once ``max_samples`` is
     predicted not to decide it (:func:`drillopt.study.decide.futile`).
     """
 
@@ -78,6 +80,7 @@ class EnvelopeSettings:
     samples: int = 40
     max_samples: int = 200
     refine: int = 2
+    refine_robust: int = 1
     futility: bool = True
 
     @classmethod
@@ -141,6 +144,10 @@ def frontier_strategy(dec: Mapping[Any, PointDecision], keys: list[Any]) -> list
     return out
 
 
+#: the strategy waits by itself for the outcome at each speed: its rounds can overlap.
+frontier_strategy.concurrent = True  # type: ignore[attr-defined]
+
+
 def _band_status(d: PointDecision) -> int:
     """A point's status in a band: its settled decision (:func:`_status`), UNDECIDED while
     it is not settled (a screening decision within the reduced model's error of a limit)."""
@@ -197,6 +204,7 @@ class EnvelopeResult:
                 "samples": st.samples,
                 "max_samples": st.max_samples,
                 "refine": st.refine,
+                "refine_robust": st.refine_robust,
                 "futility": bool(st.futility),
                 "stopped_futile": sum(
                     1 for p in s.points if p.decision is not None and p.decision.futile
@@ -288,6 +296,7 @@ def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[
     _check_int("envelope.samples", st.samples, 1)
     _check_int("envelope.max_samples", st.max_samples, 0)
     _check_int("envelope.refine", st.refine, 0)
+    _check_int("envelope.refine_robust", st.refine_robust, 0)
     if st.max_samples and st.max_samples < st.samples:
         raise InvalidParameterError(
             f"envelope.max_samples: must be 0 or >= envelope.samples ({st.samples}), "
@@ -330,19 +339,23 @@ def run_envelope(
     ) as (store, executor, version, show):  # fmt: skip
         runner = _Runner(
             run_cfg, store, executor, robust=not deterministic_only, show=show,
-            futility=bool(st.futility),
+            futility=bool(st.futility), grow_unsettled=False,
         )  # fmt: skip
         runner.add(grid_points(st.rpm, st.wob), 0)
         runner.compute(frontier_strategy)
         lim = run_cfg.limits
-        for level in range(1, st.refine + 1):
+        for level in range(1, max(st.refine, st.refine_robust) + 1):
             res = runner.result(Path(out), deterministic_only, version)
             new_robust = (
                 []
-                if deterministic_only
+                if deterministic_only or level > st.refine_robust
                 else _bisection(_robust_bands(res.points, lim), res.points, True)
             )
-            new_det = _bisection(_det_bands(res.points, lim), res.points, False)
+            new_det = (
+                _bisection(_det_bands(res.points, lim), res.points, False)
+                if level <= st.refine
+                else []
+            )
             runner.add(new_robust, level, robust=True)
             runner.add([k for k in new_det if k not in new_robust], level, robust=False)
             runner.compute(frontier_strategy)

@@ -64,6 +64,7 @@ class _Runner:
         robust: bool,
         show: bool,
         futility: bool = False,
+        grow_unsettled: bool = True,
     ):
         self.config = config
         self.store = store
@@ -83,6 +84,7 @@ class _Runner:
             errors=self._errors,
             escalate=str(st.escalate),
             futility=futility,
+            grow_unsettled=grow_unsettled,
         )
 
     # -- models and data -------------------------------------------------------------------

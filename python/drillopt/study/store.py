@@ -169,7 +169,8 @@ class Store:
                     f"{out} holds a different study: the configuration differs (fingerprint "
                     f"{str(old.get('fingerprint'))[:12]}... stored, {self.fingerprint[:12]}... "
                     "now; only study.samples, study.max_samples, study.refine and the "
-                    "[envelope] section may change between runs). Results are never mixed: use another output directory, or "
+                    "[envelope] section may change between runs). Results are never mixed: use "
+                    "another output directory, or "
                     f"delete {out} to start again (its config is in {out / CONFIG_TOML})."
                 )
             if old.get("version") != self.version:
