@@ -198,6 +198,19 @@ class _Bar:
             self.bar.close()
 
 
+def _side_by_side(task: Any, jobs: Sequence[Any], workers: int) -> Iterator[tuple[Any, Any]]:
+    """``(job, task(job))`` for each job, as they finish, computed by ``workers`` threads (the
+    engine releases the GIL); the jobs not started yet are cancelled if the caller stops."""
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(task, j): j for j in jobs}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        finally:
+            for fut in futures:
+                fut.cancel()
+
+
 class LocalExecutor:
     """This machine: deterministic runs side by side (one per core, the engine releases the
     GIL); Monte Carlo jobs cut into pieces of at most :data:`LOCAL_PIECE` realizations, run
@@ -213,14 +226,7 @@ class LocalExecutor:
         if not jobs:
             return
         workers = max(1, min(len(jobs), self.threads or _cores()))
-        with ThreadPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(det_task, j.cfg_json, j.key[0], j.key[1]): j for j in jobs}
-            try:
-                for fut in as_completed(futures):
-                    yield futures[fut], fut.result()
-            finally:
-                for fut in futures:
-                    fut.cancel()
+        yield from _side_by_side(lambda j: det_task(j.cfg_json, j.key[0], j.key[1]), jobs, workers)
 
     def monte_carlo(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
         cores = self.threads or _cores()
@@ -245,14 +251,7 @@ class LocalExecutor:
             )  # fmt: skip
 
         try:
-            with ThreadPoolExecutor(max_workers=cores) as pool:
-                futures = {pool.submit(piece, p): p for p in pieces}
-                try:
-                    for fut in as_completed(futures):
-                        yield futures[fut], fut.result()
-                finally:
-                    for fut in futures:
-                        fut.cancel()
+            yield from _side_by_side(piece, pieces, cores)
         finally:
             bar.close()
 
