@@ -10,6 +10,7 @@ from __future__ import annotations
 import _thread
 import json
 import math
+import signal
 import time
 
 import numpy as np
@@ -447,15 +448,24 @@ def test_ctrl_c_interrupts_monte_carlo():
     bound is a generous one on the reaction to the interrupt.
     """
     fired: dict[str, float] = {}
+    # Python's own SIGINT handler, whatever an earlier test or library left installed:
+    # interrupt_main() does nothing while SIGINT is ignored or at its default action
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def progress(done: int) -> None:
         if done >= 1 and "t" not in fired:
             fired["t"] = time.perf_counter()
             _thread.interrupt_main()
+        elif "t" in fired and time.perf_counter() - fired["t"] > 120.0:
+            # never hang the suite: an error raised here cancels the run, and the test fails
+            raise RuntimeError("no KeyboardInterrupt 120 s after interrupt_main()")
 
     samples = 100_000  # hours of work on two cores: cannot finish before the interrupt
-    with pytest.raises(KeyboardInterrupt):
-        drillopt.monte_carlo(RPM, WOB_KN, samples, 3, Config.default(), progress=progress)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            drillopt.monte_carlo(RPM, WOB_KN, samples, 3, Config.default(), progress=progress)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     stop = time.perf_counter()
     assert "t" in fired, "the interrupt was never fired"
     # a cancelled worker stops within about a thousand time steps of each realization
