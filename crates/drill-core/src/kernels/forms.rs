@@ -11,6 +11,15 @@
 /// the rows of one vector of lanes.
 pub const GROUP: usize = 8;
 
+/// the vectors that [`RowGroups::dots_many`] and [`RowGroups::chunked_dots_many`] take
+/// through the matrix together (four partial sums each: sixteen vector registers).
+pub const TILE: usize = 4;
+
+/// the groups of columns (`[f64; GROUP]`, 64 bytes each) from which [`RowGroups::dots_many`]
+/// reads the matrix once per tile (below, the matrix stays in the L1 cache and one vector at
+/// a time is as fast).
+const TILED: usize = 512;
+
 /// a `rows × cols` matrix by groups of [`GROUP`] rows, column by column within a group
 /// (rows past `rows` are zero).
 #[derive(Debug, Clone, Default)]
@@ -100,6 +109,116 @@ impl RowGroups {
             out[base..base + len].copy_from_slice(&s[..len]);
         }
     }
+
+    /// [`RowGroups::dots`] of the `count` vectors `x[c cols..(c + 1) cols]` into
+    /// `out[c rows..(c + 1) rows]` (the same bits). a matrix larger than the L1 cache is read
+    /// once per [`TILE`] vectors instead of once per vector.
+    #[inline(always)]
+    pub fn dots_many(&self, x: &[f64], count: usize, out: &mut [f64]) {
+        let (rows, cols) = (self.rows, self.cols);
+        let tiles = if self.data.len() >= TILED {
+            count / TILE
+        } else {
+            0
+        };
+        let body = cols / 4 * 4;
+        for tile in 0..tiles {
+            let xs: [&[f64]; TILE] =
+                std::array::from_fn(|c| &x[(tile * TILE + c) * cols..][..cols]);
+            let x4: [&[[f64; 4]]; TILE] = std::array::from_fn(|c| xs[c][..body].as_chunks().0);
+            for (g, group) in self.data.chunks_exact(cols).enumerate() {
+                // the four partial sums of `dots` of each vector (four named arrays: the
+                // compiler keeps them in registers).
+                let [mut a0, mut a1, mut a2, mut a3] = [[[0.0f64; GROUP]; TILE]; 4];
+                for (j, a) in group[..body].chunks_exact(4).enumerate() {
+                    for c in 0..TILE {
+                        let xc = x4[c][j];
+                        for r in 0..GROUP {
+                            a0[c][r] += a[0][r] * xc[0];
+                        }
+                        for r in 0..GROUP {
+                            a1[c][r] += a[1][r] * xc[1];
+                        }
+                        for r in 0..GROUP {
+                            a2[c][r] += a[2][r] * xc[2];
+                        }
+                        for r in 0..GROUP {
+                            a3[c][r] += a[3][r] * xc[3];
+                        }
+                    }
+                }
+                let mut tail = [[0.0f64; GROUP]; TILE];
+                for (j, col) in group[body..].iter().enumerate() {
+                    for c in 0..TILE {
+                        let xj = xs[c][body + j];
+                        for r in 0..GROUP {
+                            tail[c][r] += col[r] * xj;
+                        }
+                    }
+                }
+                let base = g * GROUP;
+                for c in 0..TILE {
+                    let o = &mut out[(tile * TILE + c) * rows..][..rows];
+                    for r in 0..GROUP.min(rows - base) {
+                        o[base + r] = (a0[c][r] + a1[c][r]) + (a2[c][r] + a3[c][r]) + tail[c][r];
+                    }
+                }
+            }
+        }
+        for c in tiles * TILE..count {
+            self.dots(&x[c * cols..][..cols], &mut out[c * rows..][..rows]);
+        }
+    }
+
+    /// [`RowGroups::chunked_dots`] of the `count` vectors `x[c cols..(c + 1) cols]` into
+    /// `out[c rows..(c + 1) rows]` (the same bits), [`TILE`] vectors per read of the matrix.
+    #[inline(always)]
+    pub fn chunked_dots_many(&self, x: &[f64], count: usize, chunk: usize, out: &mut [f64]) {
+        let (rows, cols) = (self.rows, self.cols);
+        debug_assert!(chunk.is_multiple_of(4) && cols.is_multiple_of(chunk));
+        let tiles = count / TILE;
+        for tile in 0..tiles {
+            let x4: [&[[f64; 4]]; TILE] =
+                std::array::from_fn(|c| x[(tile * TILE + c) * cols..][..cols].as_chunks().0);
+            for (g, group) in self.data.chunks_exact(cols).enumerate() {
+                let mut s = [[0.0f64; GROUP]; TILE];
+                for (h, block) in group.chunks_exact(chunk).enumerate() {
+                    let [mut a0, mut a1, mut a2, mut a3] = [[[0.0f64; GROUP]; TILE]; 4];
+                    let first = h * chunk / 4;
+                    for (j, a) in block.chunks_exact(4).enumerate() {
+                        for c in 0..TILE {
+                            let xc = x4[c][first + j];
+                            for r in 0..GROUP {
+                                a0[c][r] += a[0][r] * xc[0];
+                            }
+                            for r in 0..GROUP {
+                                a1[c][r] += a[1][r] * xc[1];
+                            }
+                            for r in 0..GROUP {
+                                a2[c][r] += a[2][r] * xc[2];
+                            }
+                            for r in 0..GROUP {
+                                a3[c][r] += a[3][r] * xc[3];
+                            }
+                        }
+                    }
+                    for c in 0..TILE {
+                        for r in 0..GROUP {
+                            // `+ 0.0`: the empty tail of `dot`.
+                            s[c][r] += (a0[c][r] + a1[c][r]) + (a2[c][r] + a3[c][r]) + 0.0;
+                        }
+                    }
+                }
+                let (base, len) = (g * GROUP, GROUP.min(rows - g * GROUP));
+                for c in 0..TILE {
+                    out[(tile * TILE + c) * rows + base..][..len].copy_from_slice(&s[c][..len]);
+                }
+            }
+        }
+        for c in tiles * TILE..count {
+            self.chunked_dots(&x[c * cols..][..cols], chunk, &mut out[c * rows..][..rows]);
+        }
+    }
 }
 
 #[cfg(test)]
@@ -141,6 +260,36 @@ mod tests {
                     s += dot(w, z);
                 }
                 assert_eq!(o.to_bits(), s.to_bits(), "row {i}");
+            }
+        }
+    }
+
+    #[test]
+    fn many_vectors_give_the_bits_of_one_at_a_time() {
+        for (rows, cols, count) in [(13, 13, 8), (19, 22, 7), (91, 91, 8), (9, 7, 3), (3, 4, 5)] {
+            let m = RowGroups::new(rows, cols, |i, j| fill(i * 131 + j * 7 + 3));
+            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 17 + 1)).collect();
+            let mut many = vec![f64::NAN; rows * count];
+            m.dots_many(&x, count, &mut many);
+            for c in 0..count {
+                let mut one = vec![f64::NAN; rows];
+                m.dots(&x[c * cols..(c + 1) * cols], &mut one);
+                for (i, (a, b)) in many[c * rows..(c + 1) * rows].iter().zip(&one).enumerate() {
+                    assert_eq!(a.to_bits(), b.to_bits(), "dots: row {i}, vector {c}");
+                }
+            }
+        }
+        for (rows, cols, count) in [(13, 32, 8), (91, 192, 8), (3, 16, 6), (19, 48, 1)] {
+            let m = RowGroups::new(rows, cols, |i, j| fill(i * 37 + j * 11));
+            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 5 + 2)).collect();
+            let mut many = vec![f64::NAN; rows * count];
+            m.chunked_dots_many(&x, count, 16, &mut many);
+            for c in 0..count {
+                let mut one = vec![f64::NAN; rows];
+                m.chunked_dots(&x[c * cols..(c + 1) * cols], 16, &mut one);
+                for (i, (a, b)) in many[c * rows..(c + 1) * rows].iter().zip(&one).enumerate() {
+                    assert_eq!(a.to_bits(), b.to_bits(), "chunked: row {i}, vector {c}");
+                }
             }
         }
     }

@@ -206,13 +206,24 @@ impl DynamicModel {
     /// from the prestressed state without the imposed rigid rotation (the integrand of the
     /// paper's `conv(n_s)`, Fig. 11; axial DOFs in m, torsional in rad).
     pub fn displacement_norm(&self, q: &[f64], t: f64) -> f64 {
-        self.displacement_norm_with(q, t, &mut Vec::new())
+        let mut out = [0.0];
+        self.displacement_norms(q, &[t], &mut Vec::new(), &mut out);
+        out[0]
     }
 
-    /// [`DynamicModel::displacement_norm`] with a scratch buffer (the same bits).
+    /// [`DynamicModel::displacement_norm`] at the times `ts` of the generalized displacements
+    /// `q[c n..(c + 1) n]` (`n` of them per time), into `out` (the same bits as one at a
+    /// time); `scratch` is working memory.
     #[inline(always)]
-    pub fn displacement_norm_with(&self, q: &[f64], t: f64, scratch: &mut Vec<f64>) -> f64 {
-        let rot = self.omega_top * t;
+    pub fn displacement_norms(
+        &self,
+        q: &[f64],
+        ts: &[f64],
+        scratch: &mut Vec<f64>,
+        out: &mut [f64],
+    ) {
+        let n = (q.len() / ts.len().max(1)).max(1);
+        let columns = q.chunks_exact(n).zip(ts);
         match &self.structure {
             Structure::Modal {
                 gram_rows,
@@ -220,25 +231,30 @@ impl DynamicModel {
                 theta_count,
                 ..
             } => {
-                // Σ_i q_i (Φᵀ Φ q)_i, the rows' dots eight at a time.
-                let n = q.len();
-                scratch.resize(n, 0.0);
-                gram_rows.dots(q, scratch);
-                let mut s = 0.0;
-                for (qi, di) in q.iter().zip(scratch.iter()) {
-                    s += qi * di;
+                // Σ_i q_i (Φᵀ Φ q)_i, the rows' dots eight at a time, for every time at once.
+                scratch.resize(q.len(), 0.0);
+                gram_rows.dots_many(q, ts.len(), scratch);
+                for ((o, (q, &t)), d) in out.iter_mut().zip(columns).zip(scratch.chunks_exact(n)) {
+                    let rot = self.omega_top * t;
+                    let mut s = 0.0;
+                    for (qi, di) in q.iter().zip(d) {
+                        s += qi * di;
+                    }
+                    *o = s - 2.0 * rot * crate::linalg::dot(theta_sum, q) + rot * rot * theta_count;
                 }
-                s - 2.0 * rot * crate::linalg::dot(theta_sum, q) + rot * rot * theta_count
             }
             Structure::Full { axial, .. } => {
                 let na = axial.mass.len();
-                let sub = if self.basis == Basis::FreeFree {
-                    rot
-                } else {
-                    0.0
-                };
-                q[..na].iter().map(|x| x * x).sum::<f64>()
-                    + q[na..].iter().map(|x| (x - sub).powi(2)).sum::<f64>()
+                for (o, (q, &t)) in out.iter_mut().zip(columns) {
+                    let rot = self.omega_top * t;
+                    let sub = if self.basis == Basis::FreeFree {
+                        rot
+                    } else {
+                        0.0
+                    };
+                    *o = q[..na].iter().map(|x| x * x).sum::<f64>()
+                        + q[na..].iter().map(|x| (x - sub).powi(2)).sum::<f64>();
+                }
             }
         }
     }

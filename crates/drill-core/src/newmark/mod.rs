@@ -142,22 +142,78 @@ pub trait Batch<R: Pack<N>, const N: usize> {
     fn advance(&mut self, t: f64, live: Mask);
     /// `y_lin` of every lane (see [`Stepper::y_lin`]).
     fn y_lin(&self) -> [R; 2];
-    /// ends the step of the lanes of `live` with their bit forces `[force, torque]`; `q`, when
-    /// given, receives `q_{n+1}` of each lane.
-    fn correct(&mut self, forces: [R; 2], live: Mask, q: Option<&mut [Vec<f64>; N]>);
+    /// ends the step of the lanes of `live` with their bit forces `[force, torque]`; with
+    /// `stage`, each of them keeps what gives its `q_{n+1}` (a checkpoint; at most [`STAGED`]
+    /// before [`Batch::take_staged`]).
+    fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool);
+    /// `q_{n+1}` of the checkpoints that lane `l` kept since the last call, in order (the
+    /// `c`-th in `q[c n..(c + 1) n]`, `q` resized as needed), and how many; forgets them.
+    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize;
     /// `[bit_u · q, strain · q, twist · q]` of every lane (see [`Stepper::outputs`]).
     fn outputs(&self) -> [R; 3];
     /// whether the state of lane `l` is finite.
     fn is_finite(&self, l: usize) -> bool;
 }
 
+/// the checkpoints a lane keeps before their `q_{n+1}` are read together (the displacement
+/// norm, [`crate::response::tracker`]): reading eight at once reads the reconstruction and
+/// Gram matrices of a reduced model once instead of eight times.
+pub const STAGED: usize = 8;
+
+/// the `q_{n+1}` of the checkpoints kept by each of `N` lanes, [`STAGED`] columns of `n`.
+#[derive(Debug, Clone)]
+pub struct Staged<const N: usize> {
+    n: usize,
+    columns: [Vec<f64>; N],
+    count: [usize; N],
+}
+
+impl<const N: usize> Staged<N> {
+    pub fn new(n: usize) -> Self {
+        Self {
+            n,
+            columns: std::array::from_fn(|_| vec![0.0; STAGED * n]),
+            count: [0; N],
+        }
+    }
+
+    /// the column of lane `l`'s next checkpoint.
+    #[inline(always)]
+    pub fn next(&mut self, l: usize) -> &mut [f64] {
+        let (c, n) = (self.count[l], self.n);
+        self.count[l] += 1;
+        &mut self.columns[l][c * n..(c + 1) * n]
+    }
+
+    /// lane `l`'s columns into `q` (swapped, no copy) and how many.
+    #[inline(always)]
+    pub fn take(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
+        q.resize(STAGED * self.n, 0.0);
+        std::mem::swap(q, &mut self.columns[l]);
+        std::mem::take(&mut self.count[l])
+    }
+}
+
 /// one [`Stepper`] per lane.
-pub struct Steppers<S, const N: usize>(pub [S; N]);
+pub struct Steppers<S, const N: usize> {
+    pub steppers: [S; N],
+    staged: Staged<N>,
+}
+
+impl<S, const N: usize> Steppers<S, N> {
+    /// the lanes `steppers` of a model with `n` generalized displacements.
+    pub fn new(steppers: [S; N], n: usize) -> Self {
+        Self {
+            steppers,
+            staged: Staged::new(n),
+        }
+    }
+}
 
 impl<S: Stepper, R: Pack<N>, const N: usize> Batch<R, N> for Steppers<S, N> {
     #[inline(always)]
     fn advance(&mut self, t: f64, live: Mask) {
-        for (l, s) in self.0.iter_mut().enumerate() {
+        for (l, s) in self.steppers.iter_mut().enumerate() {
             if (live >> l) & 1 != 0 {
                 s.advance(t);
             }
@@ -166,7 +222,7 @@ impl<S: Stepper, R: Pack<N>, const N: usize> Batch<R, N> for Steppers<S, N> {
 
     #[inline(always)]
     fn y_lin(&self) -> [R; 2] {
-        let y: [[f64; 2]; N] = std::array::from_fn(|l| self.0[l].y_lin());
+        let y: [[f64; 2]; N] = std::array::from_fn(|l| self.steppers[l].y_lin());
         [
             R::pack(std::array::from_fn(|l| y[l][0])),
             R::pack(std::array::from_fn(|l| y[l][1])),
@@ -174,23 +230,32 @@ impl<S: Stepper, R: Pack<N>, const N: usize> Batch<R, N> for Steppers<S, N> {
     }
 
     #[inline(always)]
-    fn correct(&mut self, forces: [R; 2], live: Mask, mut q: Option<&mut [Vec<f64>; N]>) {
-        for (l, s) in self.0.iter_mut().enumerate() {
+    fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool) {
+        for (l, s) in self.steppers.iter_mut().enumerate() {
             if (live >> l) & 1 != 0 {
-                let ql = q.as_mut().map(|q| &mut q[l][..]);
+                let ql = if stage {
+                    Some(self.staged.next(l))
+                } else {
+                    None
+                };
                 s.correct(forces[0].lane(l), forces[1].lane(l), ql);
             }
         }
     }
 
     #[inline(always)]
+    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
+        self.staged.take(l, q)
+    }
+
+    #[inline(always)]
     fn outputs(&self) -> [R; 3] {
-        let o: [[f64; 3]; N] = std::array::from_fn(|l| self.0[l].outputs());
+        let o: [[f64; 3]; N] = std::array::from_fn(|l| self.steppers[l].outputs());
         std::array::from_fn(|k| R::pack(std::array::from_fn(|l| o[l][k])))
     }
 
     fn is_finite(&self, l: usize) -> bool {
-        self.0[l].is_finite()
+        self.steppers[l].is_finite()
     }
 }
 

@@ -18,7 +18,7 @@
 use std::sync::Arc;
 
 use super::block_form::{block_diagonalise, BlockForm};
-use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA};
+use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA, STAGED};
 use crate::error::Result;
 use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
 use crate::kernels::forms::RowGroups;
@@ -360,21 +360,22 @@ impl SpectralStepper {
         }
     }
 
-    /// `q_{n+1}` from the state `z` of the current step, at `t` with the bit forces `f`.
+    /// `q_{n+1}` of `count` steps from their states `z` (the `c`-th in
+    /// `z[c 2 nb..(c + 1) 2 nb]`) and their times and bit forces `inputs[c] = [t, f, t_b]`, into
+    /// `q[c n..(c + 1) n]`: `q = R z + r_0 + r_1 t + Δt²/4 G f`.
     #[inline(always)]
-    fn reconstruct(&self, t: f64, [force, torque]: [f64; 2], z: &mut Vec<f64>, q: &mut [f64]) {
-        z.clear();
-        for st in &self.state {
-            z.extend_from_slice(st.z.as_flattened());
-        }
+    fn reconstruct(&self, z: &[f64], inputs: &[[f64; 3]], q: &mut [f64]) {
         let sh = &*self.shared;
-        sh.recon.chunked_dots(z, 2 * LANES, q);
-        for (i, qi) in q.iter_mut().enumerate().take(sh.n) {
-            *qi = *qi
-                + sh.recon0[i]
-                + sh.recon1[i] * t
-                + sh.recon_g[0][i] * force
-                + sh.recon_g[1][i] * torque;
+        let n = sh.n;
+        sh.recon.chunked_dots_many(z, inputs.len(), 2 * LANES, q);
+        for (qc, &[t, force, torque]) in q.chunks_exact_mut(n).zip(inputs) {
+            for (i, qi) in qc.iter_mut().enumerate() {
+                *qi = *qi
+                    + sh.recon0[i]
+                    + sh.recon1[i] * t
+                    + sh.recon_g[0][i] * force
+                    + sh.recon_g[1][i] * torque;
+            }
         }
     }
 
@@ -414,7 +415,9 @@ pub struct SpectralBatch<R, const N: usize> {
     /// the bit force and torque of the last step (not yet added to `u`).
     last: [R; 2],
     kernel: Kernel,
-    scratch: Vec<f64>,
+    /// the checkpoints kept by each lane: their states `z` and `[t, f, t_b]`.
+    staged_z: [Vec<f64>; N],
+    staged_inputs: [Vec<[f64; 3]>; N],
 }
 
 impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
@@ -445,7 +448,8 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
             next_phase: 1 % schedule.every,
             last: [R::splat(0.0); 2],
             kernel,
-            scratch: Vec::new(),
+            staged_z: std::array::from_fn(|l| Vec::with_capacity(STAGED * 2 * lanes[l].shared.nb)),
+            staged_inputs: std::array::from_fn(|_| Vec::with_capacity(STAGED)),
             lanes,
         }
     }
@@ -503,7 +507,7 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
     }
 
     #[inline(always)]
-    fn correct(&mut self, forces: [R; 2], live: Mask, q: Option<&mut [Vec<f64>; N]>) {
+    fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool) {
         let t = R::splat(self.t);
         let [force, torque] = forces;
         if self.observed {
@@ -517,12 +521,13 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
         } else {
             self.out = [R::splat(f64::NAN); 3];
         }
-        if let Some(q) = q {
-            for (l, s) in self.lanes.iter().enumerate() {
-                if (live >> l) & 1 != 0 {
-                    let f = [force.lane(l), torque.lane(l)];
-                    s.reconstruct(self.t, f, &mut self.scratch, &mut q[l]);
+        if stage {
+            for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
+                let z = &mut self.staged_z[l];
+                for st in &self.lanes[l].state {
+                    z.extend_from_slice(st.z.as_flattened());
                 }
+                self.staged_inputs[l].push([self.t, force.lane(l), torque.lane(l)]);
             }
         }
         self.last = forces;
@@ -531,6 +536,17 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
                 self.acc[r] + (self.row_input[r][0] * force + self.row_input[r][1] * torque);
         }
         self.observed = self.observe_next;
+    }
+
+    #[inline(always)]
+    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
+        let (s, inputs) = (&self.lanes[l], &self.staged_inputs[l]);
+        let count = inputs.len();
+        q.resize(STAGED.max(count) * s.shared.n, 0.0);
+        s.reconstruct(&self.staged_z[l], inputs, q);
+        self.staged_z[l].clear();
+        self.staged_inputs[l].clear();
+        count
     }
 
     #[inline(always)]

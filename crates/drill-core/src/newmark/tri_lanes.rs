@@ -11,7 +11,7 @@
 //!   backward sweep; then the end of the step fused with the next one's predictor, residual
 //!   and forward sweep), the state kept as the predictor `(q̃, ṽ)` and `a`.
 
-use super::{Batch, Drive, OutputRows, Schedule, State, TriSystem, NEWMARK_BETA};
+use super::{Batch, Drive, OutputRows, Schedule, Staged, State, TriSystem, NEWMARK_BETA};
 use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::linalg::TriLdl;
 use crate::modal::Row;
@@ -44,6 +44,8 @@ pub struct TriBatch<'a, R, const N: usize> {
     every: usize,
     phase: usize,
     finite: Mask,
+    /// `q_{n+1}` of the checkpoints kept for the tracker.
+    staged: Staged<N>,
 }
 
 /// `x ← L⁻¹ x`, the forward sweeps of the two fields side by side (one recurrence each, its
@@ -149,6 +151,7 @@ impl<'a, R: Pack<N>, const N: usize> TriBatch<'a, R, N> {
             every: schedule.every,
             phase: 0,
             finite: R::ALL,
+            staged: Staged::new(n),
         };
         if N > 1 {
             // the first step's predictor, residual and forward sweep.
@@ -406,7 +409,7 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
     }
 
     #[inline(always)]
-    fn correct(&mut self, forces: [R; 2], live: Mask, q_out: Option<&mut [Vec<f64>; N]>) {
+    fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool) {
         if N > 1 {
             self.phase += 1;
             if self.phase == self.every {
@@ -422,15 +425,18 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
             sparse_dot(&r.strain, |i| q[i]),
             sparse_dot(&r.twist, |i| q[i]),
         ];
-        if let Some(out) = q_out {
-            for (l, o) in out.iter_mut().enumerate() {
-                if (live >> l) & 1 != 0 {
-                    for (oi, qi) in o.iter_mut().zip(&self.q) {
-                        *oi = qi.lane(l);
-                    }
+        if stage {
+            for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
+                for (oi, qi) in self.staged.next(l).iter_mut().zip(&self.q) {
+                    *oi = qi.lane(l);
                 }
             }
         }
+    }
+
+    #[inline(always)]
+    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
+        self.staged.take(l, q)
     }
 
     #[inline(always)]

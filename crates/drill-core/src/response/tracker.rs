@@ -11,7 +11,7 @@ use super::{History, Record, Simulation};
 use crate::error::{DrillError, Result};
 use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::modal::DynamicModel;
-use crate::newmark::Schedule;
+use crate::newmark::{Schedule, STAGED};
 use crate::params::Params;
 use crate::run::{Run, Start};
 
@@ -33,8 +33,14 @@ pub struct Tracker<'a, R, const N: usize> {
     f: [R; 2],
     /// `y_{n-1}, .., y_{n-4}` at the start of step `n`.
     past: [[R; 2]; 4],
-    /// `q_{n+1}` on the steps that need it (see [`Tracker::wants_q`]).
-    q: [Vec<f64>; N],
+    /// the times of the window's checkpoints whose displacement norm is pending (their
+    /// `q_{n+1}` kept by the batch, see [`Tracker::checkpoint`]), and the buffers they are
+    /// read into.
+    pending: Vec<f64>,
+    q: Vec<f64>,
+    norms: [f64; STAGED],
+    /// the generalized displacements of each lane's model.
+    dofs: [usize; N],
     hist: [History; N],
     /// the window's samples of each lane; its extremes, sums and counts below, in lanes.
     stress_samples: [Vec<f64>; N],
@@ -86,7 +92,10 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
             y,
             f: pack2(std::array::from_fn(|l| s0[l].forces)),
             past: [y; 4],
-            q: std::array::from_fn(|l| vec![0.0; s0[l].state.q.len()]),
+            pending: Vec::with_capacity(STAGED),
+            q: Vec::new(),
+            norms: [0.0; STAGED],
+            dofs: std::array::from_fn(|l| s0[l].state.q.len()),
             hist: std::array::from_fn(|_| History::default()),
             stress_samples: std::array::from_fn(|_| Vec::with_capacity(i1 - i0 + 1)),
             w_min: R::splat(f64::INFINITY),
@@ -214,20 +223,62 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
         self.f = f;
     }
 
-    /// whether `step` needs `q_{n+1}` (the displacement norm, on the window's checkpoints).
+    /// whether the batch should keep `q_{n+1}` of `step` (the displacement norm, on the
+    /// window's checkpoints).
     #[inline(always)]
-    pub fn wants_q(&self, step: usize) -> bool {
+    pub fn checkpoint(&self, step: usize) -> bool {
         let s = &self.schedule;
         self.phase == 0 && step >= s.first && step <= s.last
     }
 
-    /// the buffers of `q_{n+1}`, one per lane.
+    /// whether the norms of the checkpoints kept so far should be taken now: [`STAGED`] of
+    /// them, or (`last`) the run ends with some.
     #[inline(always)]
-    pub fn q_buffers(&mut self) -> &mut [Vec<f64>; N] {
+    pub fn norms_due(&self, last: bool) -> bool {
+        self.pending.len() == STAGED || (last && !self.pending.is_empty())
+    }
+
+    /// the buffer that receives the `q_{n+1}` of the pending checkpoints of a lane (the
+    /// batch's [`crate::newmark::Batch::take_staged`]), read by [`Tracker::add_norms`].
+    #[inline(always)]
+    pub fn q_buffer(&mut self) -> &mut Vec<f64> {
         &mut self.q
     }
 
-    /// ends `step` at time `t` with the steppers' outputs (and `q` when [`Tracker::wants_q`])
+    /// adds the displacement norms of the `count` pending checkpoints, their `q_{n+1}` in
+    /// [`Tracker::q_buffer`], to the window's integral of lane `l` (trapezoids, in order).
+    #[inline(always)]
+    pub fn add_norms(&mut self, l: usize, count: usize) {
+        let ts = &self.pending[..count];
+        debug_assert_eq!(
+            count,
+            self.pending.len(),
+            "a lane kept every pending checkpoint"
+        );
+        let n = self.dofs[l];
+        self.models[l].displacement_norms(
+            &self.q[..count * n],
+            ts,
+            &mut self.scratch,
+            &mut self.norms[..count],
+        );
+        let every = self.schedule.every as f64;
+        for &nrm in &self.norms[..count] {
+            if let Some(p) = self.norm_prev[l] {
+                self.norm_integral[l] += 0.5 * (p + nrm) * every * self.dt;
+            }
+            self.norm_prev[l] = Some(nrm);
+        }
+    }
+
+    /// forgets the pending checkpoints (their norms taken in every running lane).
+    #[inline(always)]
+    pub fn norms_taken(&mut self) {
+        self.pending.clear();
+    }
+
+    /// ends `step` at time `t` with the steppers' outputs (a pending checkpoint when
+    /// [`Tracker::checkpoint`])
     /// in the lanes of `live`; the lanes whose state is not finite (`finite(l)` false, at the
     /// checkpoints) are returned with their error.
     #[inline(always)]
@@ -257,18 +308,12 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
                     stopped |= 1 << l;
                     continue;
                 }
-                if in_window {
-                    let nrm =
-                        self.models[l].displacement_norm_with(&self.q[l], t, &mut self.scratch);
-                    if let Some(p) = self.norm_prev[l] {
-                        self.norm_integral[l] +=
-                            0.5 * (p + nrm) * self.schedule.every as f64 * self.dt;
-                    }
-                    self.norm_prev[l] = Some(nrm);
-                }
                 if self.record != Record::Nothing {
                     self.push(l, t, out);
                 }
+            }
+            if in_window {
+                self.pending.push(t);
             }
         }
         stopped

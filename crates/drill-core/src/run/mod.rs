@@ -82,8 +82,13 @@ impl Task for Mean<'_> {
                     let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
                     return alone(kernel, Lane { run, solver, s0 }, &mut batch);
                 }
+                let n = s0.state.q.len();
                 let stepper = NewmarkStepper::new(sys, &drive, s0.state.clone());
-                alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
+                alone(
+                    kernel,
+                    Lane { run, solver, s0 },
+                    &mut Steppers::new([stepper], n),
+                )
             }
             cache::MeanStep::Full { sys, start } => {
                 let solver = bit_solver(params, model, sys, law);
@@ -199,16 +204,26 @@ impl Task for Single<'_> {
                         return alone(kernel, Lane { run, solver, s0 }, &mut batch);
                     }
                 }
+                let n = s0.state.q.len();
                 let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-                alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]))
+                alone(
+                    kernel,
+                    Lane { run, solver, s0 },
+                    &mut Steppers::new([stepper], n),
+                )
             }
             Structure::Full { .. } => {
                 let sys = tri_system(model, germs, dt)?;
                 let solver = bit_solver(params, model, &sys, law);
                 let s0 = Start::new(model, &sys, &law);
                 if form == StepForm::Dense {
+                    let n = s0.state.q.len();
                     let stepper = NewmarkStepper::new(&sys, &drive, s0.state.clone());
-                    return alone(kernel, Lane { run, solver, s0 }, &mut Steppers([stepper]));
+                    return alone(
+                        kernel,
+                        Lane { run, solver, s0 },
+                        &mut Steppers::new([stepper], n),
+                    );
                 }
                 let mut batch = TriBatch::<f64, 1>::new(&sys, [&drive], [&model.load], [&s0.state]);
                 alone(kernel, Lane { run, solver, s0 }, &mut batch)

@@ -57,6 +57,21 @@ impl<B: Batch<R, N>, R: Pack<N>, const N: usize> Task for TimeLoop<'_, '_, B, R,
     }
 }
 
+/// the displacement norms of the pending checkpoints of the lanes of `live`, their `q_{n+1}`
+/// kept by `batch`.
+#[inline(always)]
+fn norms<B: Batch<R, N>, R: Pack<N>, const N: usize>(
+    tk: &mut Tracker<'_, R, N>,
+    batch: &mut B,
+    live: Mask,
+) {
+    for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
+        let count = batch.take_staged(l, tk.q_buffer());
+        tk.add_norms(l, count);
+    }
+    tk.norms_taken();
+}
+
 /// whether the run should stop, checked every 1024 steps.
 #[inline(always)]
 fn cancelled(step: usize, cancel: Option<&AtomicBool>) -> bool {
@@ -114,14 +129,12 @@ fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
             }
         }
         tk.solved(end.y, end.forces, end.iterate & live, &full);
-        let q = if tk.wants_q(step) {
-            Some(tk.q_buffers())
-        } else {
-            None
-        };
-        batch.correct(end.forces, live, q);
+        batch.correct(end.forces, live, tk.checkpoint(step));
         let out = batch.outputs();
         live &= !tk.end(step, t, out, live, |l| batch.is_finite(l), &mut failed);
+        if tk.norms_due(step == steps) {
+            norms(&mut tk, batch, live);
+        }
         // the next step's first iteration: it does not depend on this step's solve.
         at_guess = first.at_guess(guesses);
         if live == 0 {
