@@ -1,6 +1,7 @@
 //! the process-wide cache of models: a [`DynamicModel`] (its modes) and the linear parts of
 //! its mean-model step (the step map in block form, the tridiagonal factors, the start) are
-//! built once per operating point and reused by every run and Monte Carlo that needs them.
+//! built once per operating point and reused by every run and Monte Carlo that needs them
+//! (a Monte Carlo call reads the model only; its realizations build their own random steps).
 //!
 //! an entry is keyed by what it depends on: the sections `string`, `bit_rock`, `damping` and
 //! `model` of the parameters, the top speed, the weight on bit, the time step and the kernel

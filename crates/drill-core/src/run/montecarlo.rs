@@ -9,7 +9,7 @@ use super::batch::run_batch_with;
 use super::{run_with, Record, RunOptions, Simulation};
 use crate::error::{DrillError, Result};
 use crate::kernels::Kernel;
-use crate::modal::{DynamicModel, Structure};
+use crate::modal::Structure;
 use crate::params::Params;
 use crate::response::Metrics;
 use crate::uncertainty::{draw_germs, Germs};
@@ -93,7 +93,10 @@ pub fn run_monte_carlo(
         .num_threads(opts.threads.unwrap_or(0))
         .build()
         .map_err(|e| DrillError::Numerical(format!("thread pool: {e}")))?;
-    let model = pool.install(|| DynamicModel::new(params, rpm, wob))?;
+    // the model of the operating point, built once per process ([`super::cache`]: the same
+    // bits as a fresh one).
+    let entry = pool.install(|| super::cache::entry(params, rpm, wob, kernel))?;
+    let model = &entry.model;
     let (n, rigid) = match &model.structure {
         Structure::Modal { omega, rigid, .. } => (omega.len(), *rigid),
         Structure::Full { .. } => {
@@ -140,7 +143,7 @@ pub fn run_monte_carlo(
             let germs: Vec<Germs> = drawn.into_iter().map(|g| g.expect("checked")).collect();
             run_batch_with(
                 params,
-                &model,
+                model,
                 &germs,
                 &records,
                 Some(cancel),
@@ -152,7 +155,7 @@ pub fn run_monte_carlo(
                 .into_iter()
                 .zip(&records)
                 .map(|(g, &r)| {
-                    g.and_then(|g| run_with(params, &model, &g, r, Some(cancel), options))
+                    g.and_then(|g| run_with(params, model, &g, r, Some(cancel), options))
                 })
                 .collect()
         };
