@@ -31,6 +31,7 @@ def _run(code: str) -> subprocess.CompletedProcess[str]:
         "drillopt.cli",
         "drillopt.report",
         "drillopt.study",
+        "drillopt.study.arrays",
         "drillopt.plot.point",
         "drillopt.plot.montecarlo",
         "drillopt.plot.study",

@@ -498,11 +498,18 @@ def _summary_of(result: Any) -> dict[str, Any]:
 
 
 def _dataset_of(result: Any):
+    """The results to draw: a StudyResult's Dataset, or study.nc read without xarray (its
+    import and CF decoding cost most of a second; xarray opens what that reader does not)."""
     if hasattr(result, "dataset") and callable(result.dataset):
         return result.dataset()
-    from drillopt.plot import study as study_plots
+    from drillopt.study.arrays import UnsupportedEncoding, read_study_arrays
 
-    return study_plots.as_dataset(Path(os.fspath(result)))
+    try:
+        return read_study_arrays(Path(os.fspath(result)))
+    except UnsupportedEncoding:
+        from drillopt.plot import study as study_plots
+
+        return study_plots.as_dataset(Path(os.fspath(result)))
 
 
 def _report_fresh(out: Path, summary: dict[str, Any]) -> bool:

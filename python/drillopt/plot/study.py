@@ -54,7 +54,15 @@ _MARKERS = ["o", "s", "^", "D", "v", "P", "X", "*", "<", ">"]
 
 
 def as_dataset(source: Any):
-    """The study Dataset from a Dataset, a StudyResult or a path (directory or study.nc)."""
+    """The study Dataset from a Dataset, a StudyResult or a path (directory or study.nc).
+
+    The arrays of :func:`drillopt.study.arrays.read_study_arrays` (study.nc read without
+    xarray) are returned as they are: every figure draws from them too.
+    """
+    from drillopt.study.arrays import StudyArrays
+
+    if isinstance(source, StudyArrays):
+        return source
     import xarray as xr
 
     if isinstance(source, xr.Dataset):
@@ -441,12 +449,42 @@ _COST = {"rom_error": 3, "convergence": 3, "certificate": 2, "fig15": 2}
 _JOBS: dict[str, Any] = {}
 
 
+def _save(fig: Figure, path: str) -> None:
+    """``fig.savefig(path, dpi=DPI)`` (PNG), with one draw instead of two.
+
+    ``savefig`` draws a figure that has a layout engine twice: once without rendering, to lay
+    it out, then once more with the layout frozen, to render. Here the layout runs inside the
+    one draw that renders, then the canvas is written as ``savefig`` writes it: the same file,
+    byte for byte, without the second pass over every artist. Under non-default
+    ``savefig.*`` rcParams (tight bounding box, transparency, colours) the figure goes through
+    ``savefig`` itself.
+    """
+    import matplotlib as mpl
+
+    rc = mpl.rcParams
+    if (
+        rc["savefig.bbox"] is not None
+        or rc["savefig.transparent"]
+        or rc["savefig.facecolor"] != "auto"
+        or rc["savefig.edgecolor"] != "auto"
+    ):
+        fig.savefig(path, dpi=DPI)
+        return
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.image import imsave
+
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    fig.dpi = DPI
+    canvas.draw()
+    imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=DPI)
+
+
 def _render(item: tuple[str, str]) -> str | None:
     key, path = item
     fig = _JOBS[key]()
     if fig is None:
         return None
-    fig.savefig(path, dpi=DPI)
+    _save(fig, path)
     return path
 
 
@@ -460,31 +498,74 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), dpi=20)
 
 
+def _cores() -> int:
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1  # pragma: no cover - no sched_getaffinity on this platform
+
+
+def _fork_context() -> Any:
+    """The ``fork`` multiprocessing context, None where there is none (the figures are then
+    drawn in this process)."""
+    import multiprocessing as mp
+
+    if mp.current_process().daemon:  # a daemonic process may not have children
+        return None
+    try:
+        return mp.get_context("fork")
+    except ValueError:  # pragma: no cover - no fork on this platform
+        return None
+
+
+def _render_forked(ctx: Any, items: list[tuple[str, str]], workers: int) -> list[str | None]:
+    """:func:`_render` of every item in ``workers`` forked processes, in the order of
+    ``items``. An error in a worker is raised here as it is (with the worker's traceback and
+    a note naming the figure); a worker that dies is a RuntimeError naming the figures left
+    undrawn; the figures not started are then cancelled."""
+    from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    pool = ProcessPoolExecutor(workers, mp_context=ctx)
+    try:
+        futures = [pool.submit(_render, item) for item in items]
+        wait(futures, return_when=FIRST_EXCEPTION)
+        lost: list[tuple[str, BaseException]] = []
+        for (key, _), fut in zip(items, futures, strict=True):
+            exc = fut.exception() if fut.done() and not fut.cancelled() else None
+            if isinstance(exc, BrokenProcessPool):
+                lost.append((key, exc))
+            elif exc is not None:
+                if hasattr(exc, "add_note"):  # Python >= 3.11
+                    exc.add_note(f"(while drawing figure {key!r} in a worker process)")
+                raise exc
+        if lost:
+            keys = ", ".join(repr(k) for k, _ in lost)
+            raise RuntimeError(
+                f"a figure worker process died; figures not drawn: {keys}"
+            ) from lost[0][1]
+        return [fut.result() for fut in futures]
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
 def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = None):
     """Draw and save ``jobs`` (``{key: callable returning a Figure or None}``) to ``paths``;
-    with several cores, in forked worker processes (the figures are independent). Returns
-    ``{key: path}`` of the figures written."""
+    with several cores, in forked worker processes (the figures are independent), else (or
+    without fork) here, one after the other. Returns ``{key: path}`` of the figures
+    written."""
     global _JOBS
     # the slowest figures first, so that the workers finish together
     items = sorted(((k, str(paths[k])) for k in jobs), key=lambda it: -_COST.get(it[0], 1))
-    if workers is None:
-        workers = min(len(items), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
-                      else (os.cpu_count() or 1))  # fmt: skip
+    workers = min(len(items), _cores() if workers is None else workers)
     _JOBS = jobs
     try:
-        if workers > 1 and len(items) > 2:
-            import multiprocessing as mp
-
-            try:
-                ctx = mp.get_context("fork")
-            except ValueError:  # pragma: no cover - no fork on this platform
-                ctx = None
-            if ctx is not None:
-                _warm_up()  # fonts and the Agg renderer loaded once, before the fork
-                with ctx.Pool(workers) as pool:
-                    done = pool.map(_render, items, chunksize=1)
-                return {k: Path(p) for (k, _), p in zip(items, done, strict=True) if p}
-        return {k: Path(p) for k, p in ((k, _render((k, p))) for k, p in items) if p}
+        ctx = _fork_context() if workers > 1 and len(items) > 2 else None
+        if ctx is None:
+            done = [_render(item) for item in items]
+        else:
+            _warm_up()  # fonts and the Agg renderer loaded once, before the fork
+            done = _render_forked(ctx, items, workers)
+        return {k: Path(p) for (k, _), p in zip(items, done, strict=True) if p}
     finally:
         _JOBS = {}
 
