@@ -131,21 +131,7 @@ impl RowGroups {
                 // compiler keeps them in registers).
                 let [mut a0, mut a1, mut a2, mut a3] = [[[0.0f64; GROUP]; TILE]; 4];
                 for (j, a) in group[..body].chunks_exact(4).enumerate() {
-                    for c in 0..TILE {
-                        let xc = x4[c][j];
-                        for r in 0..GROUP {
-                            a0[c][r] += a[0][r] * xc[0];
-                        }
-                        for r in 0..GROUP {
-                            a1[c][r] += a[1][r] * xc[1];
-                        }
-                        for r in 0..GROUP {
-                            a2[c][r] += a[2][r] * xc[2];
-                        }
-                        for r in 0..GROUP {
-                            a3[c][r] += a[3][r] * xc[3];
-                        }
-                    }
+                    four_columns(a, &x4, j, [&mut a0, &mut a1, &mut a2, &mut a3]);
                 }
                 let mut tail = [[0.0f64; GROUP]; TILE];
                 for (j, col) in group[body..].iter().enumerate() {
@@ -186,21 +172,7 @@ impl RowGroups {
                     let [mut a0, mut a1, mut a2, mut a3] = [[[0.0f64; GROUP]; TILE]; 4];
                     let first = h * chunk / 4;
                     for (j, a) in block.chunks_exact(4).enumerate() {
-                        for c in 0..TILE {
-                            let xc = x4[c][first + j];
-                            for r in 0..GROUP {
-                                a0[c][r] += a[0][r] * xc[0];
-                            }
-                            for r in 0..GROUP {
-                                a1[c][r] += a[1][r] * xc[1];
-                            }
-                            for r in 0..GROUP {
-                                a2[c][r] += a[2][r] * xc[2];
-                            }
-                            for r in 0..GROUP {
-                                a3[c][r] += a[3][r] * xc[3];
-                            }
-                        }
+                        four_columns(a, &x4, first + j, [&mut a0, &mut a1, &mut a2, &mut a3]);
                     }
                     for c in 0..TILE {
                         for r in 0..GROUP {
@@ -217,6 +189,34 @@ impl RowGroups {
         }
         for c in tiles * TILE..count {
             self.chunked_dots(&x[c * cols..][..cols], chunk, &mut out[c * rows..][..rows]);
+        }
+    }
+}
+
+/// columns `4 j .. 4 j + 4` of a group (`a`) on [`TILE`] vectors (`x4[c][j]`, their four
+/// entries there): column `4 j + k` into the partial sum `k` of each vector (`acc[k][c]`), as
+/// [`RowGroups::dots`] adds it for one vector (a product, then a sum).
+#[inline(always)]
+fn four_columns(
+    a: &[[f64; GROUP]],
+    x4: &[&[[f64; 4]]; TILE],
+    j: usize,
+    acc: [&mut [[f64; GROUP]; TILE]; 4],
+) {
+    let [a0, a1, a2, a3] = acc;
+    for c in 0..TILE {
+        let xc = x4[c][j];
+        for r in 0..GROUP {
+            a0[c][r] += a[0][r] * xc[0];
+        }
+        for r in 0..GROUP {
+            a1[c][r] += a[1][r] * xc[1];
+        }
+        for r in 0..GROUP {
+            a2[c][r] += a[2][r] * xc[2];
+        }
+        for r in 0..GROUP {
+            a3[c][r] += a[3][r] * xc[3];
         }
     }
 }
