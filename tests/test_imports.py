@@ -24,6 +24,7 @@ def _run(code: str) -> subprocess.CompletedProcess[str]:
         "drillopt.sections",
         "drillopt.stats",
         "drillopt.units",
+        "drillopt._system",
         "drillopt.robust",
         "drillopt.errors",
         "drillopt.api",

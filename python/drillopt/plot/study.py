@@ -21,6 +21,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from drillopt import stats
+from drillopt._system import usable_cores
 from drillopt.plot._common import figure_of, new_axes, new_figure
 from drillopt.robust import FEASIBLE, INFEASIBLE, UNDECIDED
 
@@ -498,12 +499,6 @@ def _warm_up() -> None:
     fig.savefig(io.BytesIO(), dpi=20)
 
 
-def _cores() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return len(os.sched_getaffinity(0))
-    return os.cpu_count() or 1  # pragma: no cover - no sched_getaffinity on this platform
-
-
 def _fork_context() -> Any:
     """The ``fork`` multiprocessing context, None where there is none (the figures are then
     drawn in this process)."""
@@ -556,7 +551,7 @@ def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = N
     global _JOBS
     # the slowest figures first, so that the workers finish together
     items = sorted(((k, str(paths[k])) for k in jobs), key=lambda it: -_COST.get(it[0], 1))
-    workers = min(len(items), _cores() if workers is None else workers)
+    workers = min(len(items), usable_cores() if workers is None else workers)
     _JOBS = jobs
     try:
         ctx = _fork_context() if workers > 1 and len(items) > 2 else None

@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import json
-import os
 import sys
 import threading
 import warnings
@@ -22,6 +21,8 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from drillopt._system import usable_cores
 
 __all__ = [
     "DASK_RETRIES",
@@ -156,13 +157,6 @@ def mc_task(
     }
 
 
-def _cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        return os.cpu_count() or 1
-
-
 #: Realizations of a local Monte Carlo piece (a multiple of the eight lanes of a batch).
 LOCAL_PIECE = 40
 
@@ -225,11 +219,11 @@ class LocalExecutor:
     def deterministic(self, jobs: Sequence[DetJob]) -> Iterator[tuple[DetJob, dict[str, Any]]]:
         if not jobs:
             return
-        workers = max(1, min(len(jobs), self.threads or _cores()))
+        workers = max(1, min(len(jobs), self.threads or usable_cores()))
         yield from _side_by_side(lambda j: det_task(j.cfg_json, j.key[0], j.key[1]), jobs, workers)
 
     def monte_carlo(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
-        cores = self.threads or _cores()
+        cores = self.threads or usable_cores()
         pieces = [p for j in jobs for p in _pieces(j, LOCAL_PIECE)]
         if cores <= 1 or len(pieces) < cores:
             yield from self._one_by_one(jobs)
@@ -289,7 +283,7 @@ def _worker_threads() -> int:
         nthreads = int(get_worker().state.nthreads)
     except Exception:  # not on a worker (e.g. called directly)
         nthreads = 1
-    return max(1, _cores() // max(1, nthreads))
+    return max(1, usable_cores() // max(1, nthreads))
 
 
 def _dask_det(cfg_json: str, rpm: float, wob: float) -> dict[str, Any]:
