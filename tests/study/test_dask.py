@@ -142,14 +142,16 @@ def test_killed_worker(local_run, tmp_path, monkeypatch):
                     busy = client.processing()
                     victim = max(busy, key=lambda w: len(busy[w]))
                     os.kill(pids[victim], signal.SIGKILL)
-                    killed.update(worker=victim, keys=list(busy[victim]))
+                    killed.update(pid=pids[victim], keys=list(busy[victim]))
                 yield fut
 
         monkeypatch.setattr(distributed, "as_completed", killing_as_completed)
         out = tmp_path / "killed"
         study.run_study(small_config(), out, client=client, chunk_size=2, progress=False)
         assert killed["keys"], "the killed worker had no task in flight"
-        assert killed["worker"] not in client.scheduler_info()["workers"]
+        # the killed process serves no more (its nanny starts a new worker process, which may
+        # get the freed port back: the address alone does not tell the two apart)
+        assert killed["pid"] not in client.run(os.getpid).values()
         # the scheduler took a task in flight back from the dead worker, then recomputed it
         events = [ev for ev in client.story(*killed["keys"]) if ev[0] == "scheduler"]
         lost = {("processing", "released"), ("memory", "released")}
