@@ -6,6 +6,7 @@ mod common;
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
 use common::{default, mc, mc_with, paper, short, strip};
+use drill_core::kernels::Kernel;
 use drill_core::modal::DynamicModel;
 use drill_core::run::run;
 use drill_core::uncertainty::Germs;
@@ -51,27 +52,32 @@ fn zero_dispersions_reproduce_the_deterministic_run_exactly() {
 #[test]
 fn batches_give_the_bits_of_single_runs() {
     // all germs random, and the random law alone (mean matrices); two kept bit-speed
-    // histories; nine realizations (two batches and one alone, on two threads).
+    // histories; nine realizations (batches of the widest width and one alone, on two
+    // threads), with every width a model may get.
     let all = short(paper());
     let mut law_only = all.clone();
     law_only.uncertainty.mass = 0.0;
     law_only.uncertainty.damping = 0.0;
     law_only.uncertainty.stiffness = 0.0;
     for p in [all, law_only] {
-        let run = |batch: bool| {
+        let run = |batch: bool, lanes: Option<usize>| {
             let mut opts = McOptions::new(0, 9, 11, Some(2));
             opts.keep_bit_speed = 2;
             opts.batch = batch;
+            opts.lanes = lanes;
             mc_with(&p, &opts)
         };
-        let (batched, single) = (run(true), run(false));
-        for (i, (b, s)) in batched.results.iter().zip(&single.results).enumerate() {
-            let (b, s) = (b.as_ref().unwrap(), s.as_ref().unwrap());
-            assert_eq!(strip(*b), strip(*s), "realization {i}");
+        let single = run(false, None);
+        for lanes in [None, Some(8), Some(4), Some(2)] {
+            let batched = run(true, lanes);
+            for (i, (b, s)) in batched.results.iter().zip(&single.results).enumerate() {
+                let (b, s) = (b.as_ref().unwrap(), s.as_ref().unwrap());
+                assert_eq!(strip(*b), strip(*s), "realization {i}, lanes {lanes:?}");
+            }
+            assert_eq!(batched.time, single.time);
+            assert_eq!(batched.bit_speed, single.bit_speed);
+            assert_eq!(batched.bit_speed.len(), 2);
         }
-        assert_eq!(batched.time, single.time);
-        assert_eq!(batched.bit_speed, single.bit_speed);
-        assert_eq!(batched.bit_speed.len(), 2);
     }
 }
 
@@ -160,4 +166,36 @@ fn simulate_from_the_cache_gives_the_bits_of_a_fresh_model() {
             assert_eq!(a.history, b.history, "{rpm} RPM, {wob} N, {record:?}");
         }
     }
+}
+
+#[test]
+fn the_widest_batch_keeps_its_block_coefficients_in_the_l1_budget() {
+    // 22 coefficients per block, eight blocks per group (1408 bytes): the paper's 13 modes
+    // (2 groups) run eight together, the default 19 (3 groups) four, 30 + 60 + 1 (12 groups)
+    // one; the full-order model shares one system across its lanes.
+    let at = |p: &drill_core::Params| {
+        let model = DynamicModel::new(p, 100.0, 100e3).unwrap();
+        (model.n, drill_core::run::widest(Kernel::Avx2, &model))
+    };
+    assert_eq!(at(&paper()), (13, 8));
+    assert_eq!(at(&default()), (19, 4));
+    let mut large = default();
+    large.model.axial_modes = 30;
+    large.model.torsional_modes = 60;
+    assert_eq!(at(&large), (91, 1));
+    let full = common::full(drill_core::params::Basis::ClampedTop);
+    assert_eq!(
+        drill_core::run::widest(
+            Kernel::Avx2,
+            &DynamicModel::new(&full, 100.0, 100e3).unwrap()
+        ),
+        8
+    );
+    assert_eq!(
+        drill_core::run::widest(
+            Kernel::Portable,
+            &DynamicModel::new(&paper(), 100.0, 100e3).unwrap()
+        ),
+        4
+    );
 }

@@ -1,7 +1,11 @@
-//! batches of realizations integrated together by the one time loop: eight (or four) lanes
-//! of a [`crate::kernels::lanes::Lanes`] pack, each lane one realization with its own
+//! batches of realizations integrated together by the one time loop: eight, four or two
+//! lanes of a [`crate::kernels::lanes::Lanes`] pack, each lane one realization with its own
 //! spectral stepper ([`crate::newmark::SpectralBatch`]), or, for the full-order model, one
 //! tridiagonal system stepped in every lane ([`crate::newmark::TriBatch`]).
+//!
+//! a batch shares its vector instructions (the bit-rock law, the Newton iteration) across
+//! its lanes, but every step reads the block coefficients of all its realizations: the
+//! widest batch of a model ([`widest`]) keeps these in the L1 data cache.
 
 use std::marker::PhantomData;
 use std::sync::atomic::AtomicBool;
@@ -11,6 +15,7 @@ use super::time_loop::{Lane, TimeLoop};
 use super::{run_with, Record, RunOptions, Simulation};
 use crate::bitrock::BitRock;
 use crate::error::Result;
+use crate::kernels::blocks::{Blocks, LANES};
 use crate::kernels::lanes::{Lanes, Pack};
 use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
@@ -22,8 +27,29 @@ use crate::uncertainty::Germs;
 /// [`Kernel::batch`]).
 pub const BATCH: usize = 4;
 
+/// the block coefficients a batch may keep in the L1 data cache: 24 KiB, half the 48 KiB of
+/// the AVX-512 machines. measured there (CPU time per realization, one thread): 30 + 60
+/// modes, 17 KB of coefficients each, 41 ms with one lane against 47 ms with eight (whose
+/// 135 KB come from L2 at every step); 19 modes, 4.2 KB each, 4 lanes 8 % faster than 8;
+/// 13 modes, 2.8 KB each, 8 lanes fastest.
+pub const L1_BUDGET: usize = 24 * 1024;
+
+/// the widest batch of `model` with `kernel`: [`Kernel::batch`], halved while the block
+/// coefficients of its realizations exceed [`L1_BUDGET`] (the full-order model's lanes
+/// share one system: always [`Kernel::batch`]).
+pub fn widest(kernel: Kernel, model: &DynamicModel) -> usize {
+    let mut lanes = kernel.batch();
+    if let Structure::Modal { .. } = model.structure {
+        let each = model.n.div_ceil(LANES) * std::mem::size_of::<Blocks>();
+        while lanes > 1 && lanes * each > L1_BUDGET {
+            lanes /= 2;
+        }
+    }
+    lanes
+}
+
 /// integrates the realizations of `model` with each of `germs` (recording `records`), in
-/// groups of [`Kernel::batch`] (then four) in the lanes of one loop when every one of them
+/// groups of [`widest`] (then four, two) in the lanes of one loop when every one of them
 /// takes the spectral step and the random law is on in all or in none of a group; one after
 /// the other otherwise. either way each realization gives the same bits as [`super::run`]
 /// with the same kernel, and a realization that fails does not stop the others.
@@ -40,7 +66,7 @@ pub fn run_batch(
     }
 }
 
-/// [`run_batch`] with `kernel`, in groups of at most `lanes` (`None`: [`Kernel::batch`]).
+/// [`run_batch`] with `kernel`, in groups of at most `lanes` (`None`: [`widest`]).
 pub(crate) fn run_batch_with(
     params: &Params,
     model: &DynamicModel,
@@ -51,7 +77,7 @@ pub(crate) fn run_batch_with(
     lanes: Option<usize>,
 ) -> Vec<Result<Simulation>> {
     assert_eq!(germs.len(), records.len(), "one record per realization");
-    let widest = lanes.unwrap_or_else(|| kernel.batch());
+    let widest = lanes.unwrap_or_else(|| widest(kernel, model));
     let mut out = Vec::with_capacity(germs.len());
     let mut i = 0;
     while i < germs.len() {
@@ -60,6 +86,8 @@ pub(crate) fn run_batch_with(
             8
         } else if rest >= BATCH && widest >= BATCH {
             BATCH
+        } else if rest >= 2 && widest >= 2 {
+            2
         } else {
             1
         };
@@ -69,6 +97,7 @@ pub(crate) fn run_batch_with(
             BATCH => {
                 group::<Lanes<BATCH>, BATCH>(params, model, g, r, cancel, kernel).map(Vec::from)
             }
+            2 => group::<Lanes<2>, 2>(params, model, g, r, cancel, kernel).map(Vec::from),
             _ => None,
         };
         out.extend(together.unwrap_or_else(|| {

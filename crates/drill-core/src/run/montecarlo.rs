@@ -33,7 +33,7 @@ pub struct McOptions {
     /// integrate realizations in batches ([`super::run_batch`]; the results are the same
     /// bits either way, only the time differs).
     pub batch: bool,
-    /// the widest batch (`None`: [`Kernel::batch`]; 4 for batches of four only).
+    /// the widest batch (`None`: [`super::batch::widest`]; 4 for batches of four only).
     pub lanes: Option<usize>,
     /// the kernel of every realization; `None`: [`crate::kernels::active`] at the start.
     pub kernel: Option<Kernel>,
@@ -120,9 +120,12 @@ pub fn run_monte_carlo(
         }
     };
     // realizations `first + i` for `i` in `b B .. (b + 1) B`, integrated together (the same
-    // bits as one by one), `B` the widest batch of the kernel. batches are fixed by the
+    // bits as one by one), `B` the widest batch of the kernel for this model. batches are fixed by the
     // realization index, never by the thread, and each realization keeps its own stream.
-    let width = opts.lanes.unwrap_or_else(|| kernel.batch()).max(1);
+    let width = opts
+        .lanes
+        .unwrap_or_else(|| super::batch::widest(kernel, model))
+        .max(1);
     let batch = |b: usize| -> Vec<Outcome> {
         let range = b * width..((b + 1) * width).min(opts.count);
         let len = range.len();
