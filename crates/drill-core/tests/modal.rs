@@ -157,3 +157,53 @@ fn reduced_model_with_every_mode_equals_the_full_order_model() {
         }
     }
 }
+
+#[test]
+fn the_norm_frame_gives_the_displacement_norm_of_the_modes() {
+    // ‖Φ q - rot 1_θ‖² directly from a tall Φ (40 DOFs, the last 24 torsional, 7 modes)
+    // against the frame of Φᵀ Φ: with 1_θ outside span(Φ) (c > 0) and inside it (a rigid
+    // rotation column, c = 0 to round-off).
+    use drill_core::modal::NormFrame;
+    let fill = |k: usize| ((k as f64 * 0.618_033_988_7).fract() - 0.5) * (1.0 + (k % 5) as f64);
+    let (dofs, torsional, n) = (40usize, 24usize, 7usize);
+    for rigid in [false, true] {
+        let phi = |i: usize, j: usize| {
+            if rigid && j == 0 {
+                if i >= dofs - torsional {
+                    1.0
+                } else {
+                    0.0
+                }
+            } else {
+                fill(i * 31 + j * 7 + 1)
+            }
+        };
+        let gram: Vec<f64> = (0..n * n)
+            .map(|k| (0..dofs).map(|i| phi(i, k / n) * phi(i, k % n)).sum())
+            .collect();
+        let theta_sum: Vec<f64> = (0..n)
+            .map(|j| (dofs - torsional..dofs).map(|i| phi(i, j)).sum())
+            .collect();
+        let frame = NormFrame::new(&gram, &theta_sum, torsional as f64).unwrap();
+        assert_eq!(frame.rest < 1e-9, rigid, "c = {}", frame.rest);
+        for (s, rot) in [(0usize, 0.0), (1, 0.7), (2, -3.0), (3, 250.0)] {
+            let q: Vec<f64> = (0..n).map(|j| fill(s * 97 + j * 13 + 5)).collect();
+            let direct: f64 = (0..dofs)
+                .map(|i| {
+                    let u: f64 = (0..n).map(|j| phi(i, j) * q[j]).sum();
+                    let sub = if i >= dofs - torsional { rot } else { 0.0 };
+                    (u - sub) * (u - sub)
+                })
+                .sum();
+            let y: Vec<f64> = (0..n)
+                .map(|i| (0..n).map(|k| frame.upper[i * n + k] * q[k]).sum())
+                .collect();
+            let got = frame.of(&y, rot);
+            let scale = 1.0 + rot * rot * torsional as f64;
+            assert!(
+                (got - direct).abs() <= 1e-12 * scale,
+                "rigid {rigid}, rot {rot}: {got} vs {direct}"
+            );
+        }
+    }
+}

@@ -221,6 +221,92 @@ fn four_columns(
     }
 }
 
+/// `a b + c`: one fused multiply-add with `FUSED` (inside a kernel compiled with FMA), a
+/// product and a sum without.
+#[inline(always)]
+fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
+    if FUSED {
+        a.mul_add(b, c)
+    } else {
+        a * b + c
+    }
+}
+
+/// the vectors that [`RowGroups::fused_dots_many`] takes through the matrix together.
+pub const FUSED_TILE: usize = 4;
+
+impl RowGroups {
+    /// `out[c rows + i] = a_i · x[c cols..(c + 1) cols]` for the `count` vectors, each dot
+    /// one running sum over the columns in order (`FUSED`: fused multiply-adds), two groups
+    /// of rows and [`FUSED_TILE`] vectors per pass (the matrix read once per tile). not the
+    /// bits of [`RowGroups::dots`]: for the forms whose rounding is free. `xt` is working
+    /// memory.
+    #[inline(always)]
+    pub fn fused_dots_many<const FUSED: bool>(
+        &self,
+        x: &[f64],
+        count: usize,
+        xt: &mut Vec<[f64; FUSED_TILE]>,
+        out: &mut [f64],
+    ) {
+        let (rows, cols) = (self.rows, self.cols);
+        let mut first = 0;
+        while first < count {
+            let tile = (count - first).min(FUSED_TILE);
+            // the tile's vectors side by side, column by column (unused ones zero).
+            xt.clear();
+            xt.resize(cols, [0.0; FUSED_TILE]);
+            for c in 0..tile {
+                for (t, &xj) in xt.iter_mut().zip(&x[(first + c) * cols..][..cols]) {
+                    t[c] = xj;
+                }
+            }
+            let groups = self.data.len() / cols.max(1);
+            let group = |g: usize| &self.data[g * cols..(g + 1) * cols];
+            for p in 0..groups.div_ceil(2) {
+                let both = 2 * p + 1 < groups;
+                let second = if both { group(2 * p + 1) } else { group(2 * p) };
+                let acc = fused_pair::<FUSED>(group(2 * p), second, xt);
+                for (h, acc) in acc.iter().enumerate().take(1 + both as usize) {
+                    let base = (2 * p + h) * GROUP;
+                    let len = GROUP.min(rows - base);
+                    for c in 0..tile {
+                        out[(first + c) * rows + base..][..len].copy_from_slice(&acc[c][..len]);
+                    }
+                }
+            }
+            first += tile;
+        }
+    }
+}
+
+/// the dots of two groups of rows (`a`, `b`, column by column) with the [`FUSED_TILE`]
+/// vectors of `xt` (column by column): one running sum per row and vector (eight named
+/// arrays: the compiler keeps them in registers and runs the rows in the lanes).
+#[inline(always)]
+fn fused_pair<const FUSED: bool>(
+    a: &[[f64; GROUP]],
+    b: &[[f64; GROUP]],
+    xt: &[[f64; FUSED_TILE]],
+) -> [[[f64; GROUP]; FUSED_TILE]; 2] {
+    let z = [0.0f64; GROUP];
+    let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+    let (mut b0, mut b1, mut b2, mut b3) = (z, z, z, z);
+    for ((ca, cb), xj) in a.iter().zip(b).zip(xt) {
+        for r in 0..GROUP {
+            a0[r] = madd::<FUSED>(ca[r], xj[0], a0[r]);
+            a1[r] = madd::<FUSED>(ca[r], xj[1], a1[r]);
+            a2[r] = madd::<FUSED>(ca[r], xj[2], a2[r]);
+            a3[r] = madd::<FUSED>(ca[r], xj[3], a3[r]);
+            b0[r] = madd::<FUSED>(cb[r], xj[0], b0[r]);
+            b1[r] = madd::<FUSED>(cb[r], xj[1], b1[r]);
+            b2[r] = madd::<FUSED>(cb[r], xj[2], b2[r]);
+            b3[r] = madd::<FUSED>(cb[r], xj[3], b3[r]);
+        }
+    }
+    [[a0, a1, a2, a3], [b0, b1, b2, b3]]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -228,6 +314,43 @@ mod tests {
 
     fn fill(k: usize) -> f64 {
         ((k as f64 * 0.618_033_988_7).fract() - 0.5) * (1.0 + (k % 7) as f64 * 1e3)
+    }
+
+    #[test]
+    fn fused_dots_are_the_dots_to_round_off() {
+        // tiles of eight, a rest, one or two groups of rows, an odd group count.
+        for (rows, cols, count) in [
+            (1, 3, 1),
+            (8, 5, 9),
+            (13, 16, 8),
+            (91, 192, 11),
+            (91, 91, 3),
+        ] {
+            let a = |i: usize, j: usize| fill(i * 131 + j * 7 + 3);
+            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 17 + 1)).collect();
+            let m = RowGroups::new(rows, cols, a);
+            for fused in [false, true] {
+                let mut out = vec![f64::NAN; rows * count];
+                if fused {
+                    m.fused_dots_many::<true>(&x, count, &mut Vec::new(), &mut out);
+                } else {
+                    m.fused_dots_many::<false>(&x, count, &mut Vec::new(), &mut out);
+                }
+                for c in 0..count {
+                    for i in 0..rows {
+                        let row: Vec<f64> = (0..cols).map(|j| a(i, j)).collect();
+                        let xc = &x[c * cols..(c + 1) * cols];
+                        let exact = dot(&row, xc);
+                        let scale: f64 = row.iter().zip(xc).map(|(p, q)| (p * q).abs()).sum();
+                        let got = out[c * rows + i];
+                        assert!(
+                            (got - exact).abs() <= 4.0 * cols as f64 * f64::EPSILON * scale,
+                            "{rows}x{cols} vector {c} row {i} fused {fused}: {got} vs {exact}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     #[test]

@@ -97,6 +97,76 @@ pub struct TriField {
     pub stiffness: TriSym,
 }
 
+/// the squared displacement norm of a reduced model in the coordinates of a Cholesky factor
+/// of its Gram matrix: with `Φᵀ Φ = L Lᵀ`, `w = L⁻¹ Φ_θᵀ 1` and `c = |1_θ|² - |w|²`,
+/// `‖Φ q - Ω t 1_θ‖² = ‖Lᵀ q - Ω t w‖² + (Ω t)² c` (`w = 0`, `c = 0` in the clamped-top
+/// basis; in the free-free one `1_θ` is the rigid rotation, so `c` is zero to round-off).
+/// `Lᵀ q` costs half the products of `qᵀ Φᵀ Φ q`, and a linear map of `z` in the spectral
+/// step ([`crate::newmark::spectral`]) gives it without `q`.
+#[derive(Debug, Clone)]
+pub struct NormFrame {
+    /// `Lᵀ` (upper triangular) by groups of rows, and row-major (`n × n`).
+    pub factor: RowGroups,
+    pub upper: Vec<f64>,
+    /// `w`, and `c` (clamped at zero).
+    pub shift: Vec<f64>,
+    pub rest: f64,
+}
+
+impl NormFrame {
+    /// the frame of the Gram matrix `gram` (row-major `n × n`, positive definite), the
+    /// torsional sums `theta_sum = Φ_θᵀ 1` and `theta_count = |1_θ|²`.
+    pub fn new(gram: &[f64], theta_sum: &[f64], theta_count: f64) -> Result<Self> {
+        let n = theta_sum.len();
+        let g = faer::Mat::<f64>::from_fn(n, n, |i, j| gram[i * n + j]);
+        let llt = g.llt(faer::Side::Lower).map_err(|e| {
+            crate::error::DrillError::Numerical(format!(
+                "the Gram matrix of the modes is not positive definite: {e:?}"
+            ))
+        })?;
+        let l = llt.L();
+        let upper: Vec<f64> = (0..n * n)
+            .map(|k| {
+                if k % n >= k / n {
+                    l[(k % n, k / n)]
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        // L w = Φ_θᵀ 1, forward substitution.
+        let mut shift = vec![0.0; n];
+        for i in 0..n {
+            let s: f64 = (0..i).map(|j| l[(i, j)] * shift[j]).sum();
+            shift[i] = (theta_sum[i] - s) / l[(i, i)];
+        }
+        let rest = (theta_count - shift.iter().map(|x| x * x).sum::<f64>()).max(0.0);
+        Ok(Self {
+            factor: RowGroups::new(n, n, |i, j| upper[i * n + j]),
+            upper,
+            shift,
+            rest,
+        })
+    }
+
+    /// `‖y - rot w‖² + rot² c` for `y = Lᵀ q`, `rot = Ω t`.
+    #[inline(always)]
+    pub fn of(&self, y: &[f64], rot: f64) -> f64 {
+        let s: f64 = y
+            .iter()
+            .zip(&self.shift)
+            .map(|(yi, wi)| (yi - rot * wi) * (yi - rot * wi))
+            .sum();
+        s + rot * rot * self.rest
+    }
+
+    /// `‖y‖² + rot² c` for `y = Lᵀ q - rot w` (the shift already taken).
+    #[inline(always)]
+    pub fn of_shifted(&self, y: &[f64], rot: f64) -> f64 {
+        y.iter().map(|yi| yi * yi).sum::<f64>() + rot * rot * self.rest
+    }
+}
+
 /// the structural operators of the model.
 #[derive(Debug, Clone)]
 pub enum Structure {
@@ -105,12 +175,8 @@ pub enum Structure {
     Modal {
         omega: Vec<f64>,
         rigid: usize,
-        /// `Φᵀ Φ` (row-major) for `‖ū‖² = qᵀ Φᵀ Φ q`, and by groups of rows.
-        gram: Vec<f64>,
-        gram_rows: RowGroups,
-        /// `Φ_θᵀ 1` and the number of torsional DOFs (free-free basis: to remove `Ω t`).
-        theta_sum: Vec<f64>,
-        theta_count: f64,
+        /// `‖ū - Ω t 1_θ‖²` in the coordinates of a factor of `Φᵀ Φ`.
+        norm: NormFrame,
     },
     /// full-order model, state `[u_0 … u_N | θ-DOFs]`.
     Full {
@@ -223,29 +289,18 @@ impl DynamicModel {
         out: &mut [f64],
     ) {
         let n = (q.len() / ts.len().max(1)).max(1);
-        let columns = q.chunks_exact(n).zip(ts);
         match &self.structure {
-            Structure::Modal {
-                gram_rows,
-                theta_sum,
-                theta_count,
-                ..
-            } => {
-                // Σ_i q_i (Φᵀ Φ q)_i, the rows' dots eight at a time, for every time at once.
+            Structure::Modal { norm, .. } => {
+                // y = Lᵀ q, the rows' dots eight at a time, for every time at once.
                 scratch.resize(q.len(), 0.0);
-                gram_rows.dots_many(q, ts.len(), scratch);
-                for ((o, (q, &t)), d) in out.iter_mut().zip(columns).zip(scratch.chunks_exact(n)) {
-                    let rot = self.omega_top * t;
-                    let mut s = 0.0;
-                    for (qi, di) in q.iter().zip(d) {
-                        s += qi * di;
-                    }
-                    *o = s - 2.0 * rot * crate::linalg::dot(theta_sum, q) + rot * rot * theta_count;
+                norm.factor.dots_many(q, ts.len(), scratch);
+                for ((o, &t), y) in out.iter_mut().zip(ts).zip(scratch.chunks_exact(n)) {
+                    *o = norm.of(y, self.omega_top * t);
                 }
             }
             Structure::Full { axial, .. } => {
                 let na = axial.mass.len();
-                for (o, (q, &t)) in out.iter_mut().zip(columns) {
+                for (o, (q, &t)) in out.iter_mut().zip(q.chunks_exact(n).zip(ts)) {
                     let rot = self.omega_top * t;
                     let sub = if self.basis == Basis::FreeFree {
                         rot

@@ -2,10 +2,9 @@
 //! that `M_r = I`, `K_r = diag(ω_i²)` and `C_r = diag(α + β ω_i²)`.
 
 use super::modes::field_modes;
-use super::{DynamicModel, Observations, Row, Structure};
+use super::{DynamicModel, NormFrame, Observations, Row, Structure};
 use crate::error::Result;
 use crate::fem::FeModel;
-use crate::kernels::forms::RowGroups;
 use crate::params::{Basis, Params};
 
 impl DynamicModel {
@@ -146,10 +145,11 @@ impl DynamicModel {
             Structure::Modal {
                 omega,
                 rigid,
-                gram_rows: RowGroups::new(n, n, |i, j| gram[i * n + j]),
-                gram,
-                theta_sum,
-                theta_count: if free_free { t_mass.len() as f64 } else { 0.0 },
+                norm: NormFrame::new(
+                    &gram,
+                    &theta_sum,
+                    if free_free { t_mass.len() as f64 } else { 0.0 },
+                )?,
             },
             obs,
             load,

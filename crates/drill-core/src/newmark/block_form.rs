@@ -15,31 +15,67 @@ pub struct BlockForm {
     pub blocks: Vec<[f64; 4]>,
 }
 
+/// `A U = U S` of a real square matrix: the eigenvalues' real and imaginary parts, and `U`
+/// real (a complex pair's eigenvector as two columns, its real then its imaginary part):
+/// faer's real eigendecomposition, sequential, with its default parameters (`Mat::eigen`
+/// computes the same and then copies `U` into complex columns). fewer shifts (8-12 instead of
+/// 32 at 182) measured 6 % less setup at 30 + 60 modes, but other rounding: not taken.
+fn real_eigen(a: faer::MatRef<'_, f64>) -> Result<(Vec<f64>, Vec<f64>, Mat<f64>)> {
+    use faer::dyn_stack::{MemBuffer, MemStack};
+    use faer::linalg::evd::{self, ComputeEigenvectors, EvdParams};
+    use faer::{Auto, Par, Spec};
+    let n = a.nrows();
+    let params: Spec<EvdParams, f64> = <EvdParams as Auto<f64>>::auto().into();
+    let mut u = Mat::<f64>::zeros(n, n);
+    let mut s_re = faer::diag::Diag::<f64>::zeros(n);
+    let mut s_im = faer::diag::Diag::<f64>::zeros(n);
+    let mut mem = MemBuffer::new(evd::evd_scratch::<f64>(
+        n,
+        ComputeEigenvectors::No,
+        ComputeEigenvectors::Yes,
+        Par::Seq,
+        params,
+    ));
+    evd::evd_real(
+        a,
+        s_re.as_mut(),
+        s_im.as_mut(),
+        None,
+        Some(u.as_mut()),
+        Par::Seq,
+        MemStack::new(&mut mem),
+        params,
+    )
+    .map_err(|e| DrillError::Numerical(format!("eigen decomposition of the step map: {e:?}")))?;
+    let re = s_re.column_vector().iter().copied().collect();
+    let im = s_im.column_vector().iter().copied().collect();
+    Ok((re, im, u))
+}
+
 /// the block-diagonal form of `t` (row-major `m × m`); an error when `t` is not safely
 /// diagonalisable (`Q⁻¹ Q = I` and `Q⁻¹ T Q = B` to 1e-10, `cond(Q) ≤ 1e7`).
 #[inline(always)]
 pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
     let tm = Mat::<f64>::from_fn(m, m, |i, j| t[i * m + j]);
-    let evd = tm.eigen().map_err(|e| {
-        DrillError::Numerical(format!("eigen decomposition of the step map: {e:?}"))
-    })?;
-    let (s, u) = (evd.S().column_vector(), evd.U());
+    let (s_re, s_im, u) = real_eigen(tm.as_ref())?;
     let mut cols: Vec<Vec<f64>> = Vec::with_capacity(m);
     let mut blocks = Vec::with_capacity(m / 2);
     let mut reals: Vec<(f64, Vec<f64>)> = Vec::new();
+    let col = |j: usize| -> Vec<f64> { (0..m).map(|i| u[(i, j)]).collect() };
     let mut j = 0;
     while j < m {
-        let l = s[j];
-        if l.im == 0.0 {
-            reals.push((l.re, (0..m).map(|i| u[(i, j)].re).collect()));
+        let (re, im) = (s_re[j], s_im[j]);
+        if im == 0.0 {
+            reals.push((re, col(j)));
             j += 1;
         } else {
             if j + 1 >= m {
                 return Err(DrillError::Numerical("unpaired complex eigenvalue".into()));
             }
-            cols.push((0..m).map(|i| u[(i, j)].re).collect());
-            cols.push((0..m).map(|i| u[(i, j)].im).collect());
-            blocks.push([l.re, l.im, -l.im, l.re]);
+            // the pair `re ± i im`: its eigenvector's real and imaginary parts.
+            cols.push(col(j));
+            cols.push(col(j + 1));
+            blocks.push([re, im, -im, re]);
             j += 2;
         }
     }

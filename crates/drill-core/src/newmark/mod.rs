@@ -24,7 +24,7 @@ pub use tri_lanes::TriBatch;
 pub use tridiag::TriSystem;
 
 use crate::kernels::lanes::{Mask, Pack};
-use crate::modal::{Observations, Row};
+use crate::modal::{DynamicModel, NormFrame, Observations, Row};
 
 /// `β` of the average acceleration scheme.
 pub const NEWMARK_BETA: f64 = 0.25;
@@ -104,6 +104,9 @@ pub struct Drive<'a> {
     /// `Δt` (s).
     pub dt: f64,
     pub schedule: Schedule,
+    /// the frame of the displacement norm of a reduced model (the spectral step maps its
+    /// staged states to it directly).
+    pub norm: Option<&'a NormFrame>,
 }
 
 /// the state `(q, v, a)` at `t = 0`.
@@ -149,6 +152,23 @@ pub trait Batch<R: Pack<N>, const N: usize> {
     /// `q_{n+1}` of the checkpoints that lane `l` kept since the last call, in order (the
     /// `c`-th in `q[c n..(c + 1) n]`, `q` resized as needed), and how many; forgets them.
     fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize;
+    /// the displacement norms ([`DynamicModel::displacement_norm`]) of the checkpoints that
+    /// lane `l` kept since the last call, at the times `ts`, into `out`; forgets them. `q`
+    /// and `scratch` are working memory. by default from [`Batch::take_staged`].
+    #[inline(always)]
+    fn staged_norms(
+        &mut self,
+        l: usize,
+        model: &DynamicModel,
+        ts: &[f64],
+        q: &mut Vec<f64>,
+        scratch: &mut Vec<f64>,
+        out: &mut [f64],
+    ) -> usize {
+        let count = self.take_staged(l, q);
+        model.displacement_norms(&q[..count * model.n], &ts[..count], scratch, out);
+        count
+    }
     /// `[bit_u · q, strain · q, twist · q]` of every lane (see [`Stepper::outputs`]).
     fn outputs(&self) -> [R; 3];
     /// whether the state of lane `l` is finite.

@@ -21,9 +21,10 @@ use super::block_form::{block_diagonalise, BlockForm};
 use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA, STAGED};
 use crate::error::Result;
 use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
-use crate::kernels::forms::RowGroups;
+use crate::kernels::forms::{RowGroups, FUSED_TILE};
 use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::Kernel;
+use crate::modal::DynamicModel;
 
 /// a vector in the `z` basis: for each block of `B`, its two components (`nb` blocks, the
 /// last ones zero padding up to a multiple of [`LANES`]).
@@ -106,11 +107,26 @@ struct Shared {
     recon0: Vec<f64>,
     recon1: Vec<f64>,
     recon_g: [Vec<f64>; 2],
+    /// the displacement norm of `q_{n+1}` from `z` (a reduced model's frame).
+    norm: Option<NormMap>,
     n: usize,
     dt: f64,
     qinv: Vec<f64>,
     nb: usize,
     rows_z: [ZVec; ROWS],
+}
+
+/// `y = Y z + y_0 + y_1 t + Y_g f` with `‖ū - Ω t 1_θ‖² = ‖y‖² + (Ω t)² c`
+/// ([`crate::modal::NormFrame`]): the norm of a checkpoint in one product with `z`, fused multiply-adds in
+/// the vector kernels (not the bits of the norm from `q`: the same to round-off).
+#[derive(Debug)]
+struct NormMap {
+    rows: RowGroups,
+    constant: Vec<f64>,
+    slope: Vec<f64>,
+    force: [Vec<f64>; 2],
+    omega_top: f64,
+    rest: f64,
 }
 
 /// the recurrence in block-diagonal form of one realization, with its state: a lane of a
@@ -144,6 +160,7 @@ impl SpectralStepper {
             speed_offset,
             dt,
             schedule,
+            norm,
         } = *drive;
         let n = sys.dim();
         let m = 2 * n;
@@ -262,6 +279,37 @@ impl SpectralStepper {
             rq[i * nb + ch * LANES + l][comp]
         });
 
+        // the displacement norm's coordinates y = Lᵀ q - Ω t w of q_{n+1} as a map of z:
+        // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w.
+        let recon0: Vec<f64> = af.iter().map(|x| qdt * x).collect();
+        let recon1: Vec<f64> = at_omega.iter().map(|x| qdt * x).collect();
+        let recon_g: [Vec<f64>; 2] =
+            std::array::from_fn(|k| g[k].iter().map(|x| qdt * x).collect());
+        let norm = norm.map(|frame| {
+            let up = |i: usize, v: &dyn Fn(usize) -> f64| -> f64 {
+                (i..n).map(|k| frame.upper[i * n + k] * v(k)).sum()
+            };
+            let lrq: Vec<[f64; 2]> = (0..n * nb)
+                .map(|p| {
+                    let (i, c) = (p / nb, p % nb);
+                    [up(i, &|k| rq[k * nb + c][0]), up(i, &|k| rq[k * nb + c][1])]
+                })
+                .collect();
+            NormMap {
+                rows: RowGroups::new(n, 2 * nb, |i, p| {
+                    let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
+                    lrq[i * nb + ch * LANES + l][comp]
+                }),
+                constant: (0..n).map(|i| up(i, &|k| recon0[k])).collect(),
+                slope: (0..n)
+                    .map(|i| up(i, &|k| recon1[k]) - omega_top * frame.shift[i])
+                    .collect(),
+                force: std::array::from_fn(|f| (0..n).map(|i| up(i, &|k| recon_g[f][k])).collect()),
+                omega_top,
+                rest: frame.rest,
+            }
+        });
+
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
         let mut coef = vec![Blocks::default(); chunks];
@@ -286,12 +334,10 @@ impl SpectralStepper {
         let shared = Shared {
             coef,
             recon,
-            recon0: af.iter().map(|x| qdt * x).collect(),
-            recon1: at_omega.iter().map(|x| qdt * x).collect(),
-            recon_g: [
-                g[0].iter().map(|x| qdt * x).collect(),
-                g[1].iter().map(|x| qdt * x).collect(),
-            ],
+            recon0,
+            recon1,
+            recon_g,
+            norm,
             n,
             dt,
             qinv: std::mem::take(&mut basis.form.qinv),
@@ -401,6 +447,8 @@ pub struct SpectralBatch<R, const N: usize> {
     value: [R; ROWS],
     acc: [R; ROWS],
     acc_lanes: [[f64; N]; ROWS],
+    /// working memory of the staged norms.
+    xt: Vec<[f64; FUSED_TILE]>,
     out: [R; 3],
     /// time of the current step.
     t: f64,
@@ -439,6 +487,7 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
             value: rows(&|s, r| s.value[r]),
             acc: [R::splat(0.0); ROWS],
             acc_lanes: [[0.0; N]; ROWS],
+            xt: Vec::new(),
             out: [R::splat(0.0); 3],
             t: 0.0,
             observed: true,
@@ -544,6 +593,53 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
         let count = inputs.len();
         q.resize(STAGED.max(count) * s.shared.n, 0.0);
         s.reconstruct(&self.staged_z[l], inputs, q);
+        self.staged_z[l].clear();
+        self.staged_inputs[l].clear();
+        count
+    }
+
+    #[inline(always)]
+    fn staged_norms(
+        &mut self,
+        l: usize,
+        model: &DynamicModel,
+        ts: &[f64],
+        q: &mut Vec<f64>,
+        scratch: &mut Vec<f64>,
+        out: &mut [f64],
+    ) -> usize {
+        let shared = self.lanes[l].shared.clone();
+        let Some(map) = &shared.norm else {
+            // (no frame: the norm from q.)
+            let count = self.take_staged(l, q);
+            model.displacement_norms(&q[..count * shared.n], &ts[..count], scratch, out);
+            return count;
+        };
+        let (z, inputs) = (&self.staged_z[l], &self.staged_inputs[l]);
+        let (count, n) = (inputs.len(), shared.n);
+        q.resize(STAGED.max(count) * n, 0.0);
+        if self.lanes[l].kernel == Kernel::Portable {
+            map.rows.fused_dots_many::<false>(z, count, &mut self.xt, q);
+        } else {
+            map.rows.fused_dots_many::<true>(z, count, &mut self.xt, q);
+        }
+        for ((o, y), (&[t, force, torque], &tc)) in out
+            .iter_mut()
+            .zip(q.chunks_exact_mut(n))
+            .zip(inputs.iter().zip(ts))
+        {
+            let mut s = 0.0;
+            for (i, yi) in y.iter_mut().enumerate() {
+                let v = *yi
+                    + map.constant[i]
+                    + map.slope[i] * t
+                    + map.force[0][i] * force
+                    + map.force[1][i] * torque;
+                s += v * v;
+            }
+            let rot = map.omega_top * tc;
+            *o = s + rot * rot * map.rest;
+        }
         self.staged_z[l].clear();
         self.staged_inputs[l].clear();
         count

@@ -39,8 +39,6 @@ pub struct Tracker<'a, R, const N: usize> {
     pending: Vec<f64>,
     q: Vec<f64>,
     norms: [f64; STAGED],
-    /// the generalized displacements of each lane's model.
-    dofs: [usize; N],
     hist: [History; N],
     /// the window's samples of each lane; its extremes, sums and counts below, in lanes.
     stress_samples: [Vec<f64>; N],
@@ -95,7 +93,6 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
             pending: Vec::with_capacity(STAGED),
             q: Vec::new(),
             norms: [0.0; STAGED],
-            dofs: std::array::from_fn(|l| s0[l].state.q.len()),
             hist: std::array::from_fn(|_| History::default()),
             stress_samples: std::array::from_fn(|_| Vec::with_capacity(i1 - i0 + 1)),
             w_min: R::splat(f64::INFINITY),
@@ -238,29 +235,37 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
         self.pending.len() == STAGED || (last && !self.pending.is_empty())
     }
 
-    /// the buffer that receives the `q_{n+1}` of the pending checkpoints of a lane (the
-    /// batch's [`crate::newmark::Batch::take_staged`]), read by [`Tracker::add_norms`].
+    /// what [`crate::newmark::Batch::staged_norms`] takes for lane `l`: its model, the times
+    /// of the pending checkpoints, working memory and the buffer of their norms.
     #[inline(always)]
-    pub fn q_buffer(&mut self) -> &mut Vec<f64> {
-        &mut self.q
+    pub fn norm_buffers(
+        &mut self,
+        l: usize,
+    ) -> (
+        &DynamicModel,
+        &[f64],
+        &mut Vec<f64>,
+        &mut Vec<f64>,
+        &mut [f64],
+    ) {
+        (
+            self.models[l],
+            &self.pending,
+            &mut self.q,
+            &mut self.scratch,
+            &mut self.norms,
+        )
     }
 
-    /// adds the displacement norms of the `count` pending checkpoints, their `q_{n+1}` in
-    /// [`Tracker::q_buffer`], to the window's integral of lane `l` (trapezoids, in order).
+    /// adds the `count` displacement norms in [`Tracker::norm_buffers`] (those of every
+    /// pending checkpoint of lane `l`) to the window's integral of lane `l` (trapezoids, in
+    /// order).
     #[inline(always)]
     pub fn add_norms(&mut self, l: usize, count: usize) {
-        let ts = &self.pending[..count];
         debug_assert_eq!(
             count,
             self.pending.len(),
             "a lane kept every pending checkpoint"
-        );
-        let n = self.dofs[l];
-        self.models[l].displacement_norms(
-            &self.q[..count * n],
-            ts,
-            &mut self.scratch,
-            &mut self.norms[..count],
         );
         let every = self.schedule.every as f64;
         for &nrm in &self.norms[..count] {

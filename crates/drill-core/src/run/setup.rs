@@ -75,6 +75,10 @@ impl<'a> Run<'a> {
             speed_offset: self.model.speed_offset,
             dt: self.dt,
             schedule: self.schedule,
+            norm: match &self.model.structure {
+                Structure::Modal { norm, .. } => Some(norm),
+                Structure::Full { .. } => None,
+            },
         }
     }
 }

@@ -57,8 +57,8 @@ impl<B: Batch<R, N>, R: Pack<N>, const N: usize> Task for TimeLoop<'_, '_, B, R,
     }
 }
 
-/// the displacement norms of the pending checkpoints of the lanes of `live`, their `q_{n+1}`
-/// kept by `batch`.
+/// the displacement norms of the pending checkpoints of the lanes of `live`, from what
+/// `batch` kept of them.
 #[inline(always)]
 fn norms<B: Batch<R, N>, R: Pack<N>, const N: usize>(
     tk: &mut Tracker<'_, R, N>,
@@ -66,7 +66,8 @@ fn norms<B: Batch<R, N>, R: Pack<N>, const N: usize>(
     live: Mask,
 ) {
     for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
-        let count = batch.take_staged(l, tk.q_buffer());
+        let (model, ts, q, scratch, out) = tk.norm_buffers(l);
+        let count = batch.staged_norms(l, model, ts, q, scratch, out);
         tk.add_norms(l, count);
     }
     tk.norms_taken();
