@@ -3,7 +3,9 @@
 //! column). each row is summed exactly as [`crate::linalg::dot`] sums it (four partial sums,
 //! the tail, the same order), so the results have the bits of the row-by-row products; the
 //! lanes only run eight such sums side by side (the compiler turns the lane loops into vector
-//! instructions of the kernel the caller is compiled for).
+//! instructions of the kernel the caller is compiled for). [`RowGroups::fused_dots_many`] is
+//! the exception: one running sum per dot, fused multiply-adds, for forms whose rounding is
+//! free.
 
 // the kernels index several parallel lane arrays by the same lane: explicit indices read best.
 #![allow(clippy::needless_range_loop)]

@@ -117,8 +117,9 @@ struct Shared {
 }
 
 /// `y = Y z + y_0 + y_1 t + Y_g f` with `‖ū - Ω t 1_θ‖² = ‖y‖² + (Ω t)² c`
-/// ([`crate::modal::NormFrame`]): the norm of a checkpoint in one product with `z`, fused multiply-adds in
-/// the vector kernels (not the bits of the norm from `q`: the same to round-off).
+/// ([`crate::modal::NormFrame`]): the norm of a checkpoint in one product with `z`, fused
+/// multiply-adds in the vector kernels (not the bits of the norm from `q`: the same to
+/// round-off).
 #[derive(Debug)]
 struct NormMap {
     rows: RowGroups,
