@@ -13,8 +13,8 @@
 /// the rows of one vector of lanes.
 pub const GROUP: usize = 8;
 
-/// the vectors that [`RowGroups::dots_many`] and [`RowGroups::chunked_dots_many`] take
-/// through the matrix together (four partial sums each: sixteen vector registers).
+/// the vectors that [`RowGroups::dots_many`] takes through the matrix together (four partial
+/// sums each: sixteen vector registers).
 pub const TILE: usize = 4;
 
 /// the groups of columns (`[f64; GROUP]`, 64 bytes each) from which [`RowGroups::dots_many`]
@@ -83,35 +83,6 @@ impl RowGroups {
         }
     }
 
-    /// `out[i] = Σ_c crate::linalg::dot(a_i[c L..(c + 1) L], x[c L..(c + 1) L])` summed in
-    /// order from zero, `L = chunk` (a multiple of 4 that divides the columns): the sums of a
-    /// row taken chunk by chunk.
-    #[inline(always)]
-    pub fn chunked_dots(&self, x: &[f64], chunk: usize, out: &mut [f64]) {
-        let cols = self.cols;
-        debug_assert!(chunk.is_multiple_of(4) && cols.is_multiple_of(chunk));
-        let x = &x[..cols];
-        for (g, group) in self.data.chunks_exact(cols).enumerate() {
-            let mut s = [0.0f64; GROUP];
-            for (cols, xs) in group.chunks_exact(chunk).zip(x.chunks_exact(chunk)) {
-                let mut acc = [[0.0f64; GROUP]; 4];
-                for (cols, xs) in cols.chunks_exact(4).zip(xs.chunks_exact(4)) {
-                    for k in 0..4 {
-                        for r in 0..GROUP {
-                            acc[k][r] += cols[k][r] * xs[k];
-                        }
-                    }
-                }
-                for r in 0..GROUP {
-                    // `+ 0.0`: the empty tail of `dot`.
-                    s[r] += (acc[0][r] + acc[1][r]) + (acc[2][r] + acc[3][r]) + 0.0;
-                }
-            }
-            let (base, len) = (g * GROUP, GROUP.min(self.rows - g * GROUP));
-            out[base..base + len].copy_from_slice(&s[..len]);
-        }
-    }
-
     /// [`RowGroups::dots`] of the `count` vectors `x[c cols..(c + 1) cols]` into
     /// `out[c rows..(c + 1) rows]` (the same bits). a matrix larger than the L1 cache is read
     /// once per [`TILE`] vectors instead of once per vector.
@@ -155,42 +126,6 @@ impl RowGroups {
         }
         for c in tiles * TILE..count {
             self.dots(&x[c * cols..][..cols], &mut out[c * rows..][..rows]);
-        }
-    }
-
-    /// [`RowGroups::chunked_dots`] of the `count` vectors `x[c cols..(c + 1) cols]` into
-    /// `out[c rows..(c + 1) rows]` (the same bits), [`TILE`] vectors per read of the matrix.
-    #[inline(always)]
-    pub fn chunked_dots_many(&self, x: &[f64], count: usize, chunk: usize, out: &mut [f64]) {
-        let (rows, cols) = (self.rows, self.cols);
-        debug_assert!(chunk.is_multiple_of(4) && cols.is_multiple_of(chunk));
-        let tiles = count / TILE;
-        for tile in 0..tiles {
-            let x4: [&[[f64; 4]]; TILE] =
-                std::array::from_fn(|c| x[(tile * TILE + c) * cols..][..cols].as_chunks().0);
-            for (g, group) in self.data.chunks_exact(cols).enumerate() {
-                let mut s = [[0.0f64; GROUP]; TILE];
-                for (h, block) in group.chunks_exact(chunk).enumerate() {
-                    let [mut a0, mut a1, mut a2, mut a3] = [[[0.0f64; GROUP]; TILE]; 4];
-                    let first = h * chunk / 4;
-                    for (j, a) in block.chunks_exact(4).enumerate() {
-                        four_columns(a, &x4, first + j, [&mut a0, &mut a1, &mut a2, &mut a3]);
-                    }
-                    for c in 0..TILE {
-                        for r in 0..GROUP {
-                            // `+ 0.0`: the empty tail of `dot`.
-                            s[c][r] += (a0[c][r] + a1[c][r]) + (a2[c][r] + a3[c][r]) + 0.0;
-                        }
-                    }
-                }
-                let (base, len) = (g * GROUP, GROUP.min(rows - g * GROUP));
-                for c in 0..TILE {
-                    out[(tile * TILE + c) * rows + base..][..len].copy_from_slice(&s[c][..len]);
-                }
-            }
-        }
-        for c in tiles * TILE..count {
-            self.chunked_dots(&x[c * cols..][..cols], chunk, &mut out[c * rows..][..rows]);
         }
     }
 }
@@ -372,21 +307,6 @@ mod tests {
                 );
             }
         }
-        for (rows, cols) in [(13, 32), (91, 192), (3, 16)] {
-            let a = |i: usize, j: usize| fill(i * 37 + j * 11);
-            let x: Vec<f64> = (0..cols).map(|j| fill(j * 5 + 2)).collect();
-            let m = RowGroups::new(rows, cols, a);
-            let mut out = vec![f64::NAN; rows];
-            m.chunked_dots(&x, 16, &mut out);
-            for (i, o) in out.iter().enumerate() {
-                let row: Vec<f64> = (0..cols).map(|j| a(i, j)).collect();
-                let mut s = 0.0;
-                for (w, z) in row.chunks_exact(16).zip(x.chunks_exact(16)) {
-                    s += dot(w, z);
-                }
-                assert_eq!(o.to_bits(), s.to_bits(), "row {i}");
-            }
-        }
     }
 
     #[test]
@@ -401,19 +321,6 @@ mod tests {
                 m.dots(&x[c * cols..(c + 1) * cols], &mut one);
                 for (i, (a, b)) in many[c * rows..(c + 1) * rows].iter().zip(&one).enumerate() {
                     assert_eq!(a.to_bits(), b.to_bits(), "dots: row {i}, vector {c}");
-                }
-            }
-        }
-        for (rows, cols, count) in [(13, 32, 8), (91, 192, 8), (3, 16, 6), (19, 48, 1)] {
-            let m = RowGroups::new(rows, cols, |i, j| fill(i * 37 + j * 11));
-            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 5 + 2)).collect();
-            let mut many = vec![f64::NAN; rows * count];
-            m.chunked_dots_many(&x, count, 16, &mut many);
-            for c in 0..count {
-                let mut one = vec![f64::NAN; rows];
-                m.chunked_dots(&x[c * cols..(c + 1) * cols], 16, &mut one);
-                for (i, (a, b)) in many[c * rows..(c + 1) * rows].iter().zip(&one).enumerate() {
-                    assert_eq!(a.to_bits(), b.to_bits(), "chunked: row {i}, vector {c}");
                 }
             }
         }

@@ -147,37 +147,31 @@ pub trait Batch<R: Pack<N>, const N: usize> {
     fn y_lin(&self) -> [R; 2];
     /// ends the step of the lanes of `live` with their bit forces `[force, torque]`; with
     /// `stage`, each of them keeps what gives its `q_{n+1}` (a checkpoint; at most [`STAGED`]
-    /// before [`Batch::take_staged`]).
+    /// before [`Batch::staged_norms`]).
     fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool);
-    /// `q_{n+1}` of the checkpoints that lane `l` kept since the last call, in order (the
-    /// `c`-th in `q[c n..(c + 1) n]`, `q` resized as needed), and how many; forgets them.
-    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize;
     /// the displacement norms ([`DynamicModel::displacement_norm`]) of the checkpoints that
-    /// lane `l` kept since the last call, at the times `ts`, into `out`; forgets them. `q`
-    /// and `scratch` are working memory. by default from [`Batch::take_staged`].
-    #[inline(always)]
-    fn staged_norms(
-        &mut self,
-        l: usize,
-        model: &DynamicModel,
-        ts: &[f64],
-        q: &mut Vec<f64>,
-        scratch: &mut Vec<f64>,
-        out: &mut [f64],
-    ) -> usize {
-        let count = self.take_staged(l, q);
-        model.displacement_norms(&q[..count * model.n], &ts[..count], scratch, out);
-        count
-    }
+    /// lane `l` kept since the last call, in order, at the times `b.ts`, into `b.out`, and how
+    /// many; forgets them.
+    fn staged_norms(&mut self, l: usize, b: NormBuffers<'_>) -> usize;
     /// `[bit_u · q, strain · q, twist · q]` of every lane (see [`Stepper::outputs`]).
     fn outputs(&self) -> [R; 3];
     /// whether the state of lane `l` is finite.
     fn is_finite(&self, l: usize) -> bool;
 }
 
-/// the checkpoints a lane keeps before their `q_{n+1}` are read together (the displacement
-/// norm, [`crate::response::tracker`]): reading eight at once reads the reconstruction and
-/// Gram matrices of a reduced model once instead of eight times.
+/// what [`Batch::staged_norms`] reads and writes: the lane's model, the times of its kept
+/// checkpoints, working memory (`q`, `scratch`) and the norms.
+pub struct NormBuffers<'a> {
+    pub model: &'a DynamicModel,
+    pub ts: &'a [f64],
+    pub q: &'a mut Vec<f64>,
+    pub scratch: &'a mut Vec<f64>,
+    pub out: &'a mut [f64],
+}
+
+/// the checkpoints a lane keeps before their displacement norms are taken together
+/// ([`Batch::staged_norms`]): the matrix that maps a kept state to its norm is read once per
+/// tile of them instead of once per checkpoint.
 pub const STAGED: usize = 8;
 
 /// the `q_{n+1}` of the checkpoints kept by each of `N` lanes, [`STAGED`] columns of `n`.
@@ -205,12 +199,22 @@ impl<const N: usize> Staged<N> {
         &mut self.columns[l][c * n..(c + 1) * n]
     }
 
-    /// lane `l`'s columns into `q` (swapped, no copy) and how many.
+    /// the displacement norms of lane `l`'s columns at the times `b.ts` into `b.out` (the
+    /// columns swapped into `b.q`, no copy), and how many; forgets them.
     #[inline(always)]
-    pub fn take(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
+    pub fn norms(&mut self, l: usize, b: NormBuffers<'_>) -> usize {
+        let NormBuffers {
+            model,
+            ts,
+            q,
+            scratch,
+            out,
+        } = b;
         q.resize(STAGED * self.n, 0.0);
         std::mem::swap(q, &mut self.columns[l]);
-        std::mem::take(&mut self.count[l])
+        let count = std::mem::take(&mut self.count[l]);
+        model.displacement_norms(&q[..count * self.n], &ts[..count], scratch, out);
+        count
     }
 }
 
@@ -264,8 +268,8 @@ impl<S: Stepper, R: Pack<N>, const N: usize> Batch<R, N> for Steppers<S, N> {
     }
 
     #[inline(always)]
-    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
-        self.staged.take(l, q)
+    fn staged_norms(&mut self, l: usize, b: NormBuffers<'_>) -> usize {
+        self.staged.norms(l, b)
     }
 
     #[inline(always)]

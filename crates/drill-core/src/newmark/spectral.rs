@@ -18,13 +18,14 @@
 use std::sync::Arc;
 
 use super::block_form::{block_diagonalise, BlockForm};
-use super::{Batch, DenseSystem, Drive, LinearSystem, Schedule, State, NEWMARK_BETA, STAGED};
-use crate::error::Result;
+use super::{
+    Batch, DenseSystem, Drive, LinearSystem, NormBuffers, Schedule, State, NEWMARK_BETA, STAGED,
+};
+use crate::error::{DrillError, Result};
 use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
 use crate::kernels::forms::{RowGroups, FUSED_TILE};
 use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::Kernel;
-use crate::modal::DynamicModel;
 
 /// a vector in the `z` basis: for each block of `B`, its two components (`nb` blocks, the
 /// last ones zero padding up to a multiple of [`LANES`]).
@@ -96,19 +97,14 @@ impl Basis {
     }
 }
 
-/// what the steps of a model share, whatever their start: the block coefficients, the
-/// reconstruction of `q`, and `Q⁻¹` with the forms on `z` (to start from another state).
+/// what the steps of a model share, whatever their start: the block coefficients, the map
+/// of `z` to the displacement norm, and `Q⁻¹` with the forms on `z` (to start from another
+/// state).
 #[derive(Debug)]
 struct Shared {
     coef: Vec<Blocks>,
-    /// `q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f`: the rows of `R` by groups, each row in the
-    /// memory order of the `z` of the block state.
-    recon: RowGroups,
-    recon0: Vec<f64>,
-    recon1: Vec<f64>,
-    recon_g: [Vec<f64>; 2],
-    /// the displacement norm of `q_{n+1}` from `z` (a reduced model's frame).
-    norm: Option<NormMap>,
+    /// the displacement norm of `q_{n+1}` from `z` (in the reduced model's frame).
+    norm: NormMap,
     n: usize,
     dt: f64,
     qinv: Vec<f64>,
@@ -266,8 +262,7 @@ impl SpectralStepper {
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
-        // reconstruction of q_{n+1}: ([I | 0] - Δt²/4 A) Q, each row in the memory order of
-        // `BlockState::z` (per chunk, LANES first then LANES second components).
+        // q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f with R = ([I | 0] - Δt²/4 A) Q.
         let r: Vec<f64> = (0..n * m)
             .map(|k| {
                 let (i, j) = (k / m, k % m);
@@ -275,10 +270,6 @@ impl SpectralStepper {
             })
             .collect();
         let rq = basis.rows(&r, n);
-        let recon = RowGroups::new(n, 2 * nb, |i, p| {
-            let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
-            rq[i * nb + ch * LANES + l][comp]
-        });
 
         // the displacement norm's coordinates y = Lᵀ q - Ω t w of q_{n+1} as a map of z:
         // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w.
@@ -286,7 +277,12 @@ impl SpectralStepper {
         let recon1: Vec<f64> = at_omega.iter().map(|x| qdt * x).collect();
         let recon_g: [Vec<f64>; 2] =
             std::array::from_fn(|k| g[k].iter().map(|x| qdt * x).collect());
-        let norm = norm.map(|frame| {
+        let frame = norm.ok_or_else(|| {
+            DrillError::Numerical(
+                "the spectral step needs the norm frame of a reduced model".into(),
+            )
+        })?;
+        let norm = {
             let up = |i: usize, v: &dyn Fn(usize) -> f64| -> f64 {
                 (i..n).map(|k| frame.upper[i * n + k] * v(k)).sum()
             };
@@ -296,6 +292,8 @@ impl SpectralStepper {
                     [up(i, &|k| rq[k * nb + c][0]), up(i, &|k| rq[k * nb + c][1])]
                 })
                 .collect();
+            // each row in the memory order of `BlockState::z` (per chunk, LANES first then
+            // LANES second components).
             NormMap {
                 rows: RowGroups::new(n, 2 * nb, |i, p| {
                     let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
@@ -309,7 +307,7 @@ impl SpectralStepper {
                 omega_top,
                 rest: frame.rest,
             }
-        });
+        };
 
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
@@ -334,10 +332,6 @@ impl SpectralStepper {
         }
         let shared = Shared {
             coef,
-            recon,
-            recon0,
-            recon1,
-            recon_g,
             norm,
             n,
             dt,
@@ -404,25 +398,6 @@ impl SpectralStepper {
             schedule,
             kernel,
             ..self.clone()
-        }
-    }
-
-    /// `q_{n+1}` of `count` steps from their states `z` (the `c`-th in
-    /// `z[c 2 nb..(c + 1) 2 nb]`) and their times and bit forces `inputs[c] = [t, f, t_b]`, into
-    /// `q[c n..(c + 1) n]`: `q = R z + r_0 + r_1 t + Δt²/4 G f`.
-    #[inline(always)]
-    fn reconstruct(&self, z: &[f64], inputs: &[[f64; 3]], q: &mut [f64]) {
-        let sh = &*self.shared;
-        let n = sh.n;
-        sh.recon.chunked_dots_many(z, inputs.len(), 2 * LANES, q);
-        for (qc, &[t, force, torque]) in q.chunks_exact_mut(n).zip(inputs) {
-            for (i, qi) in qc.iter_mut().enumerate() {
-                *qi = *qi
-                    + sh.recon0[i]
-                    + sh.recon1[i] * t
-                    + sh.recon_g[0][i] * force
-                    + sh.recon_g[1][i] * torque;
-            }
         }
     }
 
@@ -589,33 +564,10 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
     }
 
     #[inline(always)]
-    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
-        let (s, inputs) = (&self.lanes[l], &self.staged_inputs[l]);
-        let count = inputs.len();
-        q.resize(STAGED.max(count) * s.shared.n, 0.0);
-        s.reconstruct(&self.staged_z[l], inputs, q);
-        self.staged_z[l].clear();
-        self.staged_inputs[l].clear();
-        count
-    }
-
-    #[inline(always)]
-    fn staged_norms(
-        &mut self,
-        l: usize,
-        model: &DynamicModel,
-        ts: &[f64],
-        q: &mut Vec<f64>,
-        scratch: &mut Vec<f64>,
-        out: &mut [f64],
-    ) -> usize {
-        let shared = self.lanes[l].shared.clone();
-        let Some(map) = &shared.norm else {
-            // (no frame: the norm from q.)
-            let count = self.take_staged(l, q);
-            model.displacement_norms(&q[..count * shared.n], &ts[..count], scratch, out);
-            return count;
-        };
+    fn staged_norms(&mut self, l: usize, b: NormBuffers<'_>) -> usize {
+        let NormBuffers { ts, q, out, .. } = b;
+        let shared = &*self.lanes[l].shared;
+        let map = &shared.norm;
         let (z, inputs) = (&self.staged_z[l], &self.staged_inputs[l]);
         let (count, n) = (inputs.len(), shared.n);
         q.resize(STAGED.max(count) * n, 0.0);

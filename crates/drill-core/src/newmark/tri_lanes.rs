@@ -11,7 +11,9 @@
 //!   backward sweep; then the end of the step fused with the next one's predictor, residual
 //!   and forward sweep), the state kept as the predictor `(q̃, ṽ)` and `a`.
 
-use super::{Batch, Drive, OutputRows, Schedule, Staged, State, TriSystem, NEWMARK_BETA};
+use super::{
+    Batch, Drive, NormBuffers, OutputRows, Schedule, Staged, State, TriSystem, NEWMARK_BETA,
+};
 use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::linalg::TriLdl;
 use crate::modal::Row;
@@ -435,8 +437,8 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
     }
 
     #[inline(always)]
-    fn take_staged(&mut self, l: usize, q: &mut Vec<f64>) -> usize {
-        self.staged.take(l, q)
+    fn staged_norms(&mut self, l: usize, b: NormBuffers<'_>) -> usize {
+        self.staged.norms(l, b)
     }
 
     #[inline(always)]

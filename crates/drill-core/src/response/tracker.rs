@@ -11,7 +11,7 @@ use super::{History, Record, Simulation};
 use crate::error::{DrillError, Result};
 use crate::kernels::lanes::{Mask, Pack, Real};
 use crate::modal::DynamicModel;
-use crate::newmark::{Schedule, STAGED};
+use crate::newmark::{NormBuffers, Schedule, STAGED};
 use crate::params::Params;
 use crate::run::{Run, Start};
 
@@ -238,23 +238,14 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
     /// what [`crate::newmark::Batch::staged_norms`] takes for lane `l`: its model, the times
     /// of the pending checkpoints, working memory and the buffer of their norms.
     #[inline(always)]
-    pub fn norm_buffers(
-        &mut self,
-        l: usize,
-    ) -> (
-        &DynamicModel,
-        &[f64],
-        &mut Vec<f64>,
-        &mut Vec<f64>,
-        &mut [f64],
-    ) {
-        (
-            self.models[l],
-            &self.pending,
-            &mut self.q,
-            &mut self.scratch,
-            &mut self.norms,
-        )
+    pub fn norm_buffers(&mut self, l: usize) -> NormBuffers<'_> {
+        NormBuffers {
+            model: self.models[l],
+            ts: &self.pending,
+            q: &mut self.q,
+            scratch: &mut self.scratch,
+            out: &mut self.norms,
+        }
     }
 
     /// adds the `count` displacement norms in [`Tracker::norm_buffers`] (those of every

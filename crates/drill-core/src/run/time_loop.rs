@@ -66,8 +66,7 @@ fn norms<B: Batch<R, N>, R: Pack<N>, const N: usize>(
     live: Mask,
 ) {
     for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
-        let (model, ts, q, scratch, out) = tk.norm_buffers(l);
-        let count = batch.staged_norms(l, model, ts, q, scratch, out);
+        let count = batch.staged_norms(l, tk.norm_buffers(l));
         tk.add_norms(l, count);
     }
     tk.norms_taken();
