@@ -159,12 +159,6 @@ impl NormFrame {
             .sum();
         s + rot * rot * self.rest
     }
-
-    /// `‖y‖² + rot² c` for `y = Lᵀ q - rot w` (the shift already taken).
-    #[inline(always)]
-    pub fn of_shifted(&self, y: &[f64], rot: f64) -> f64 {
-        y.iter().map(|yi| yi * yi).sum::<f64>() + rot * rot * self.rest
-    }
 }
 
 /// the structural operators of the model.
