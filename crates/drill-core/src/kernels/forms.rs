@@ -170,7 +170,7 @@ fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
 }
 
 /// the vectors that [`RowGroups::fused_dots_many`] takes through the matrix together.
-pub const FUSED_TILE: usize = 4;
+pub const FUSED_TILE: usize = 8;
 
 impl RowGroups {
     /// `out[c rows + i] = a_i · x[c cols..(c + 1) cols]` for the `count` vectors, each dot
@@ -218,7 +218,7 @@ impl RowGroups {
 }
 
 /// the dots of two groups of rows (`a`, `b`, column by column) with the [`FUSED_TILE`]
-/// vectors of `xt` (column by column): one running sum per row and vector (eight named
+/// vectors of `xt` (column by column): one running sum per row and vector (sixteen named
 /// arrays: the compiler keeps them in registers and runs the rows in the lanes).
 #[inline(always)]
 fn fused_pair<const FUSED: bool>(
@@ -227,21 +227,32 @@ fn fused_pair<const FUSED: bool>(
     xt: &[[f64; FUSED_TILE]],
 ) -> [[[f64; GROUP]; FUSED_TILE]; 2] {
     let z = [0.0f64; GROUP];
-    let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
-    let (mut b0, mut b1, mut b2, mut b3) = (z, z, z, z);
+    let (mut a0, mut a1, mut a2, mut a3, mut a4, mut a5, mut a6, mut a7) = (z, z, z, z, z, z, z, z);
+    let (mut b0, mut b1, mut b2, mut b3, mut b4, mut b5, mut b6, mut b7) = (z, z, z, z, z, z, z, z);
     for ((ca, cb), xj) in a.iter().zip(b).zip(xt) {
         for r in 0..GROUP {
             a0[r] = madd::<FUSED>(ca[r], xj[0], a0[r]);
             a1[r] = madd::<FUSED>(ca[r], xj[1], a1[r]);
             a2[r] = madd::<FUSED>(ca[r], xj[2], a2[r]);
             a3[r] = madd::<FUSED>(ca[r], xj[3], a3[r]);
+            a4[r] = madd::<FUSED>(ca[r], xj[4], a4[r]);
+            a5[r] = madd::<FUSED>(ca[r], xj[5], a5[r]);
+            a6[r] = madd::<FUSED>(ca[r], xj[6], a6[r]);
+            a7[r] = madd::<FUSED>(ca[r], xj[7], a7[r]);
             b0[r] = madd::<FUSED>(cb[r], xj[0], b0[r]);
             b1[r] = madd::<FUSED>(cb[r], xj[1], b1[r]);
             b2[r] = madd::<FUSED>(cb[r], xj[2], b2[r]);
             b3[r] = madd::<FUSED>(cb[r], xj[3], b3[r]);
+            b4[r] = madd::<FUSED>(cb[r], xj[4], b4[r]);
+            b5[r] = madd::<FUSED>(cb[r], xj[5], b5[r]);
+            b6[r] = madd::<FUSED>(cb[r], xj[6], b6[r]);
+            b7[r] = madd::<FUSED>(cb[r], xj[7], b7[r]);
         }
     }
-    [[a0, a1, a2, a3], [b0, b1, b2, b3]]
+    [
+        [a0, a1, a2, a3, a4, a5, a6, a7],
+        [b0, b1, b2, b3, b4, b5, b6, b7],
+    ]
 }
 
 #[cfg(test)]

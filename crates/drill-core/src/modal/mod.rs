@@ -10,11 +10,14 @@ pub mod full;
 pub mod modes;
 pub mod reduced;
 
+use std::sync::OnceLock;
+
 use crate::error::Result;
 use crate::fem::FeModel;
 use crate::kernels::forms::RowGroups;
 use crate::kernels::lanes::Real;
 use crate::linalg::TriSym;
+use crate::newmark::near_form::MapForm;
 use crate::params::{Basis, ModelKind, Params};
 use crate::rpm_to_rad_s;
 
@@ -205,6 +208,11 @@ pub struct DynamicModel {
     /// `α` and `β` of the damping model (used by the random damping matrix).
     pub alpha: f64,
     pub beta: f64,
+    /// the block form of the mean model's step map, with the bits of the time step it was
+    /// built for (by the first run that needs it; `None`: no safe block form): the reference
+    /// from which the realizations of the random model find theirs
+    /// ([`crate::newmark::near_form`]).
+    pub mean_map: OnceLock<(u64, Option<MapForm>)>,
 }
 
 /// quasi-static rate of penetration of the mean bit law with `f_bit = -f_c` (SPEC 3):
@@ -257,6 +265,7 @@ impl DynamicModel {
             element_length: fe.element_length,
             alpha: params.damping.alpha,
             beta: params.damping.beta,
+            mean_map: OnceLock::new(),
         }
     }
 }

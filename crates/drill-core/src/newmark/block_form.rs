@@ -95,40 +95,66 @@ pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
         }
     }
     let q = Mat::<f64>::from_fn(m, m, |i, j| cols[j][i]);
+    checked(tm.as_ref(), q, blocks)
+}
+
+/// `T Q = Q B` checked: `Q⁻¹ Q = I` and `Q⁻¹ T Q = B` to 1e-10 (the latter relative to the
+/// scale of `T`, bounded by `‖Q⁻¹‖_∞ max |T Q - Q B|`) and `cond(Q) ≤ 1e7`; the form with
+/// `Q⁻¹`, or an error.
+pub(crate) fn checked(
+    tm: faer::MatRef<'_, f64>,
+    q: Mat<f64>,
+    blocks: Vec<[f64; 4]>,
+) -> Result<BlockForm> {
+    let m = tm.nrows();
     let qinv = q.partial_piv_lu().inverse();
     // check: Q⁻¹ Q = I and Q⁻¹ T Q = B, relative to the scales of T and of the basis.
     let qq = &qinv * &q;
-    let b = &qinv * (&tm * &q);
-    let mut err_id: f64 = 0.0;
-    let mut err_b: f64 = 0.0;
+    // |Q⁻¹ T Q - B| = |Q⁻¹ (T Q - Q B)| <= ‖Q⁻¹‖_∞ max |T Q - Q B| (one product instead of
+    // two; `Q B` by blocks).
+    let mut res = tm * &q;
+    for j in 0..m {
+        let (bj, c) = (j / 2, j % 2);
+        let (b0, b1) = (blocks[bj][c], blocks[bj][2 + c]);
+        let (q0, q1) = (q.col_as_slice(2 * bj), q.col_as_slice(2 * bj + 1));
+        for ((r, x0), x1) in res.col_as_slice_mut(j).iter_mut().zip(q0).zip(q1) {
+            *r -= x0 * b0 + x1 * b1;
+        }
+    }
+    // (column by column: the matrices are column-major.)
     let tscale = (0..m)
-        .flat_map(|i| (0..m).map(move |j| (i, j)))
-        .map(|(i, j)| tm[(i, j)].abs())
-        .fold(0.0, f64::max);
-    for i in 0..m {
-        for j in 0..m {
+        .flat_map(|j| tm.col(j).iter().copied())
+        .fold(0.0f64, |a, x| a.max(x.abs()));
+    let mut err_id: f64 = 0.0;
+    let mut residual: f64 = 0.0;
+    for j in 0..m {
+        let (qqj, rj) = (qq.col_as_slice(j), res.col_as_slice(j));
+        for i in 0..m {
             let id = if i == j { 1.0 } else { 0.0 };
-            err_id = err_id.max((qq[(i, j)] - id).abs());
-            let (bi, bj) = (i / 2, j / 2);
-            let expect = if bi == bj {
-                blocks[bi][2 * (i % 2) + (j % 2)]
-            } else {
-                0.0
-            };
-            err_b = err_b.max((b[(i, j)] - expect).abs());
+            err_id = err_id.max((qqj[i] - id).abs());
+            residual = residual.max(rj[i].abs());
         }
     }
     let norm_inf = |a: &Mat<f64>| {
-        (0..m)
-            .map(|i| (0..m).map(|j| a[(i, j)].abs()).sum::<f64>())
-            .fold(0.0, f64::max)
+        let mut rows = vec![0.0f64; m];
+        for j in 0..m {
+            for (r, x) in rows.iter_mut().zip(a.col_as_slice(j)) {
+                *r += x.abs();
+            }
+        }
+        rows.into_iter().fold(0.0, f64::max)
     };
     // round-off in `z` reaches `x` amplified by cond(Q): the drill-string models have
     // cond(Q) ≈ 5e2-1e4 (errors 1e-15-1e-11); a nearly defective map has a huge one.
-    let cond = norm_inf(&q) * norm_inf(&qinv);
+    let inv_norm = norm_inf(&qinv);
+    let cond = norm_inf(&q) * inv_norm;
+    let err_b = inv_norm * residual;
     // (a zero or non-finite basis gives cond = 0 or NaN: refused too; any inverse has
     // cond >= 1.)
-    let finite = (0..m).all(|i| (0..m).all(|j| q[(i, j)].is_finite() && qinv[(i, j)].is_finite()));
+    let finite = (0..m).all(|j| {
+        q.col_as_slice(j).iter().all(|x| x.is_finite())
+            && qinv.col_as_slice(j).iter().all(|x| x.is_finite())
+    });
     if !(finite
         && err_id <= 1e-10
         && err_b <= 1e-10 * tscale.max(1.0)
@@ -141,9 +167,9 @@ pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
     }
     let to_vec = |a: &Mat<f64>| {
         let mut v = vec![0.0; m * m];
-        for i in 0..m {
-            for j in 0..m {
-                v[i * m + j] = a[(i, j)];
+        for j in 0..m {
+            for (i, x) in a.col_as_slice(j).iter().enumerate() {
+                v[i * m + j] = *x;
             }
         }
         v

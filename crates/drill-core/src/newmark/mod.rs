@@ -14,6 +14,7 @@
 
 pub mod block_form;
 pub mod dense;
+pub mod near_form;
 pub mod spectral;
 pub mod tri_lanes;
 pub mod tridiag;

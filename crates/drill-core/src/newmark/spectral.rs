@@ -18,6 +18,7 @@
 use std::sync::Arc;
 
 use super::block_form::{block_diagonalise, BlockForm};
+use super::near_form::{block_diagonalise_near, MapForm};
 use super::{
     Batch, DenseSystem, Drive, LinearSystem, NormBuffers, Schedule, State, NEWMARK_BETA, STAGED,
 };
@@ -26,6 +27,7 @@ use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
 use crate::kernels::forms::{RowGroups, FUSED_TILE};
 use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::Kernel;
+use faer::MatRef;
 
 /// a vector in the `z` basis: for each block of `B`, its two components (`nb` blocks, the
 /// last ones zero padding up to a multiple of [`LANES`]).
@@ -67,31 +69,17 @@ impl Basis {
     #[inline(always)]
     fn row(&self, r: &[f64]) -> ZVec {
         let (m, q) = (self.m, &self.form.q);
-        let mut out = vec![[0.0; 2]; self.nb];
-        for c in 0..m {
-            out[c / 2][c % 2] = (0..m).map(|k| r[k] * q[k * m + c]).sum::<f64>();
+        // row by row of Q (contiguous), each column's sum in the order of k from -0.0 (the
+        // bits of the iterator's sum).
+        let mut acc = vec![-0.0; m];
+        for (rk, qk) in r.iter().zip(q.chunks_exact(m)) {
+            for (a, qkc) in acc.iter_mut().zip(qk) {
+                *a += rk * qkc;
+            }
         }
-        out
-    }
-
-    /// `r_i Q` for the `count` rows of `r` (row-major `count × m`): [`Basis::row`] of each row
-    /// (the same sums, in the same order), the columns side by side.
-    #[inline(always)]
-    fn rows(&self, r: &[f64], count: usize) -> ZVec {
-        let (m, q) = (self.m, &self.form.q);
-        let mut out = vec![[0.0; 2]; count * self.nb];
-        let mut acc = vec![0.0; m];
-        for i in 0..count {
-            // the iterator's sum starts from -0.0.
-            acc.iter_mut().for_each(|a| *a = -0.0);
-            for (rk, qk) in r[i * m..(i + 1) * m].iter().zip(q.chunks_exact(m)) {
-                for (a, qkc) in acc.iter_mut().zip(qk) {
-                    *a += rk * qkc;
-                }
-            }
-            for (c, a) in acc.iter().enumerate() {
-                out[i * self.nb + c / 2][c % 2] = *a;
-            }
+        let mut out = vec![[0.0; 2]; self.nb];
+        for (c, a) in acc.into_iter().enumerate() {
+            out[c / 2][c % 2] = a;
         }
         out
     }
@@ -126,49 +114,38 @@ struct NormMap {
     rest: f64,
 }
 
-/// the recurrence in block-diagonal form of one realization, with its state: a lane of a
-/// [`SpectralBatch`]. cloning it shares its coefficients.
-#[derive(Debug, Clone)]
-pub struct SpectralStepper {
-    shared: Arc<Shared>,
-    state: Vec<BlockState>,
-    /// `rows · Q⁻¹ E g_k`: how a bit force moves each form of the next step.
-    row_input: [[f64; 2]; ROWS],
-    /// constant and time coefficients of each form; bit-force coefficients of the
-    /// displacement forms (`q_{n+1}` contains `Δt²/4 G f_{n+1}`).
-    constant: [f64; ROWS],
-    slope: [f64; ROWS],
-    force: [[f64; 2]; 3],
-    /// the forms at the first predictor.
-    value: [f64; ROWS],
-    schedule: Schedule,
-    kernel: Kernel,
+/// the step map `T` of a system (row-major `2n × 2n`) and the lifted inputs `E a_f`, `E a_t Ω`
+/// (with the constraint's terms).
+struct StepMap {
+    t: Vec<f64>,
+    c0x: Vec<f64>,
+    c1x: Vec<f64>,
 }
 
-impl SpectralStepper {
-    /// the recurrence of `sys` started from `start` at `t = 0`, its block loop run by
-    /// `kernel`; an error when its step map is not safely diagonalisable.
+/// `E w = [Δt² w; Δt w]`.
+#[inline(always)]
+fn lift(w: &[f64], dt: f64) -> Vec<f64> {
+    let n = w.len();
+    (0..2 * n)
+        .map(|i| if i < n { dt * dt } else { dt } * w[i % n])
+        .collect()
+}
+
+impl StepMap {
+    /// of `sys` with its step operator `(a, af, at)` ([`DenseSystem::step_operator`]).
     #[inline(always)]
-    pub fn new(sys: &DenseSystem, drive: &Drive, start: &State, kernel: Kernel) -> Result<Self> {
+    fn new(sys: &DenseSystem, drive: &Drive, (a, af, at): (&[f64], &[f64], &[f64])) -> Self {
         let Drive {
-            rows,
             constraint,
             omega_top,
-            speed_offset,
             dt,
-            schedule,
-            norm,
+            ..
         } = *drive;
         let n = sys.dim();
         let m = 2 * n;
-        let (a, af, at) = sys.step_operator();
         let a = |i: usize, j: usize| a[i * m + j];
-        let g = sys.bit_columns();
-        let qdt = NEWMARK_BETA * dt * dt;
-        let hdt = 0.5 * dt;
-        // E w = [Δt² w; Δt w]
         let e = |i: usize| if i < n { dt * dt } else { dt };
-        let lift = |w: &[f64]| -> Vec<f64> { (0..m).map(|i| e(i) * w[i % n]).collect() };
+        let lift = |w: &[f64]| lift(w, dt);
         // T = Φ - E A, Φ = [[I, Δt I], [0, I]] (row-major m × m)
         let phi = |i: usize, j: usize| {
             if j == i {
@@ -213,7 +190,84 @@ impl SpectralStepper {
                 c0x[i] += tr[1][i] * omega_top;
             }
         }
-        let form = block_diagonalise(&t, m)?;
+        Self { t, c0x, c1x }
+    }
+}
+
+/// the recurrence in block-diagonal form of one realization, with its state: a lane of a
+/// [`SpectralBatch`]. cloning it shares its coefficients.
+#[derive(Debug, Clone)]
+pub struct SpectralStepper {
+    shared: Arc<Shared>,
+    state: Vec<BlockState>,
+    /// `rows · Q⁻¹ E g_k`: how a bit force moves each form of the next step.
+    row_input: [[f64; 2]; ROWS],
+    /// constant and time coefficients of each form; bit-force coefficients of the
+    /// displacement forms (`q_{n+1}` contains `Δt²/4 G f_{n+1}`).
+    constant: [f64; ROWS],
+    slope: [f64; ROWS],
+    force: [[f64; 2]; 3],
+    /// the forms at the first predictor.
+    value: [f64; ROWS],
+    schedule: Schedule,
+    kernel: Kernel,
+}
+
+impl SpectralStepper {
+    /// the recurrence of `sys` started from `start` at `t = 0`, its block loop run by
+    /// `kernel`; an error when its step map is not safely diagonalisable.
+    #[inline(always)]
+    pub fn new(sys: &DenseSystem, drive: &Drive, start: &State, kernel: Kernel) -> Result<Self> {
+        Self::near(sys, drive, start, kernel, None)
+    }
+
+    /// the step map of `sys` with its block form: the reference of [`SpectralStepper::near`]
+    /// for the systems near `sys` (the realizations of the random model near the mean one).
+    #[inline(always)]
+    pub fn map_form(sys: &DenseSystem, drive: &Drive) -> Result<MapForm> {
+        MapForm::new(Self::step_map(sys, drive), 2 * sys.dim())
+    }
+
+    /// the step map `T` of `sys` (row-major `2n × 2n`, with the constraint's projection).
+    pub fn step_map(sys: &DenseSystem, drive: &Drive) -> Vec<f64> {
+        let (a, af, at) = sys.step_operator();
+        StepMap::new(sys, drive, (&a, af, at)).t
+    }
+
+    /// [`SpectralStepper::new`], the block form of the step map found from that of the
+    /// nearby map `near` when it can be ([`block_diagonalise_near`]; the map's own dense
+    /// eigendecomposition otherwise): the same recurrence to round-off.
+    #[inline(always)]
+    pub fn near(
+        sys: &DenseSystem,
+        drive: &Drive,
+        start: &State,
+        kernel: Kernel,
+        near: Option<&MapForm>,
+    ) -> Result<Self> {
+        let Drive {
+            rows,
+            omega_top,
+            speed_offset,
+            dt,
+            schedule,
+            norm,
+            ..
+        } = *drive;
+        let n = sys.dim();
+        let m = 2 * n;
+        let (a, af, at) = sys.step_operator();
+        let StepMap { t, c0x, c1x } = StepMap::new(sys, drive, (&a, af, at));
+        let a = |i: usize, j: usize| a[i * m + j];
+        let g = sys.bit_columns();
+        let qdt = NEWMARK_BETA * dt * dt;
+        let hdt = 0.5 * dt;
+        let lift = |w: &[f64]| lift(w, dt);
+        let at_omega: Vec<f64> = at.iter().map(|x| x * omega_top).collect();
+        let form = match near.map(|f| block_diagonalise_near(&t, m, f)) {
+            Some(Ok(form)) => form,
+            _ => block_diagonalise(&t, m)?,
+        };
         let nb = form.blocks.len().div_ceil(LANES) * LANES;
         let mut basis = Basis { form, m, nb };
 
@@ -262,15 +316,6 @@ impl SpectralStepper {
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
-        // q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f with R = ([I | 0] - Δt²/4 A) Q.
-        let r: Vec<f64> = (0..n * m)
-            .map(|k| {
-                let (i, j) = (k / m, k % m);
-                (if j == i { 1.0 } else { 0.0 }) - qdt * a(i, j)
-            })
-            .collect();
-        let rq = basis.rows(&r, n);
-
         // the displacement norm's coordinates y = Lᵀ q - Ω t w of q_{n+1} as a map of z:
         // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w.
         let recon0: Vec<f64> = af.iter().map(|x| qdt * x).collect();
@@ -286,18 +331,30 @@ impl SpectralStepper {
             let up = |i: usize, v: &dyn Fn(usize) -> f64| -> f64 {
                 (i..n).map(|k| frame.upper[i * n + k] * v(k)).sum()
             };
-            let lrq: Vec<[f64; 2]> = (0..n * nb)
-                .map(|p| {
-                    let (i, c) = (p / nb, p % nb);
-                    [up(i, &|k| rq[k * nb + c][0]), up(i, &|k| rq[k * nb + c][1])]
+            // q_{n+1} = R z + r_0 + r_1 t + Δt²/4 G f with R = ([I | 0] - Δt²/4 A) Q: the
+            // rows Lᵀ R Q of the norm's coordinates, two products (faer, sequential).
+            let r: Vec<f64> = (0..n * m)
+                .map(|k| {
+                    let (i, j) = (k / m, k % m);
+                    (if j == i { 1.0 } else { 0.0 }) - qdt * a(i, j)
                 })
                 .collect();
+            let lr = MatRef::from_row_major_slice(&frame.upper, n, n)
+                * MatRef::from_row_major_slice(&r, n, m);
+            let lrq = lr * MatRef::from_row_major_slice(&basis.form.q, m, m);
+            let lrq = |i: usize, c: usize, comp: usize| -> f64 {
+                if 2 * c < m {
+                    lrq[(i, 2 * c + comp)]
+                } else {
+                    0.0
+                }
+            };
             // each row in the memory order of `BlockState::z` (per chunk, LANES first then
             // LANES second components).
             NormMap {
                 rows: RowGroups::new(n, 2 * nb, |i, p| {
                     let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
-                    lrq[i * nb + ch * LANES + l][comp]
+                    lrq(i, ch * LANES + l, comp)
                 }),
                 constant: (0..n).map(|i| up(i, &|k| recon0[k])).collect(),
                 slope: (0..n)

@@ -10,7 +10,7 @@
 use std::marker::PhantomData;
 use std::sync::atomic::AtomicBool;
 
-use super::setup::{bit_solver, dense_system, output_rows, tri_system, Run, Start};
+use super::setup::{bit_solver, dense_system, mean_map, output_rows, tri_system, Run, Start};
 use super::time_loop::{Lane, TimeLoop};
 use super::{run_with, Record, RunOptions, Simulation};
 use crate::bitrock::BitRock;
@@ -213,7 +213,9 @@ fn group_in<R: Pack<N>, const N: usize>(
         let sys = dense_system(model, omega, *rigid, g, dt).ok()?;
         let s0 = Start::new(model, &sys, &law);
         let run = Run::new(params, model, &rows, record, cancel);
-        let stepper = SpectralStepper::new(&sys, &run.drive(), &s0.state, kernel).ok()?;
+        let drive = run.drive();
+        let near = mean_map(model, omega, *rigid, &drive);
+        let stepper = SpectralStepper::near(&sys, &drive, &s0.state, kernel, near).ok()?;
         let solver = bit_solver(params, model, &sys, law);
         Some((Lane { run, solver, s0 }, stepper))
     };

@@ -22,11 +22,12 @@ use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
+use crate::newmark::near_form::block_diagonalise_near;
 use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers, TriBatch};
 use crate::params::Params;
 pub use crate::response::{History, Record, Simulation};
 use crate::uncertainty::Germs;
-use setup::{bit_solver, dense_system, output_rows, tri_system};
+use setup::{bit_solver, dense_system, mean_map, output_rows, tri_system};
 use time_loop::{Lane, TimeLoop};
 
 /// the deterministic run at `rpm` (rev/min) and reaction `f_c = wob` (N): its model and mean
@@ -199,7 +200,10 @@ impl Task for Single<'_> {
                 let solver = bit_solver(params, model, &sys, law);
                 let s0 = Start::new(model, &sys, &law);
                 if form == StepForm::Auto {
-                    if let Ok(stepper) = SpectralStepper::new(&sys, &drive, &s0.state, kernel) {
+                    let near = mean_map(model, omega, *rigid, &drive);
+                    if let Ok(stepper) =
+                        SpectralStepper::near(&sys, &drive, &s0.state, kernel, near)
+                    {
                         let mut batch = SpectralBatch::<f64, 1>::new([stepper]);
                         return alone(kernel, Lane { run, solver, s0 }, &mut batch);
                     }
@@ -252,5 +256,26 @@ pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) 
     let s0 = Start::new(model, &sys, &law);
     let rows = output_rows(model);
     let run = Run::new(params, model, &rows, Record::Nothing, None);
-    Ok(SpectralStepper::new(&sys, &run.drive(), &s0.state, Kernel::Portable).is_ok())
+    let drive = run.drive();
+    let near = mean_map(model, omega, *rigid, &drive);
+    Ok(SpectralStepper::near(&sys, &drive, &s0.state, Kernel::Portable, near).is_ok())
+}
+
+/// whether the block form of the step map of a run of the reduced `model` with `germs` is found
+/// from the mean model's ([`crate::newmark::near_form`]), rather than by the map's own dense
+/// eigendecomposition; `false` for the full-order model.
+pub fn uses_near_form(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
+    let Structure::Modal { omega, rigid, .. } = &model.structure else {
+        return Ok(false);
+    };
+    let dt = params.integration.time_step;
+    let sys = dense_system(model, omega, *rigid, germs, dt)?;
+    let rows = output_rows(model);
+    let run = Run::new(params, model, &rows, Record::Nothing, None);
+    let drive = run.drive();
+    let Some(near) = mean_map(model, omega, *rigid, &drive) else {
+        return Ok(false);
+    };
+    let t = SpectralStepper::step_map(&sys, &drive);
+    Ok(block_diagonalise_near(&t, 2 * omega.len(), near).is_ok())
 }

@@ -9,8 +9,10 @@ use super::Record;
 use crate::bitrock::{BitRock, BitSolver};
 use crate::error::{DrillError, Result};
 use crate::modal::{DynamicModel, Row, Structure};
+use crate::newmark::near_form::MapForm;
 use crate::newmark::{
-    coupling, DenseSystem, Drive, LinearSystem, OutputRows, Schedule, State, TriSystem,
+    coupling, DenseSystem, Drive, LinearSystem, OutputRows, Schedule, SpectralStepper, State,
+    TriSystem,
 };
 use crate::params::validate::whole_steps;
 use crate::params::Params;
@@ -167,6 +169,28 @@ pub(crate) fn dense_system(
     let (m, c, k) = reduced_matrices(omega, rigid, model.alpha, model.beta, germs);
     let top = model.obs.top_theta.as_ref();
     DenseSystem::new(&m, &c, &k, &model.load, top, &model.obs, dt)
+}
+
+/// the block form of the mean step map of the reduced `model` for the runs of `drive`, built
+/// by the first run that needs it and kept in the model: the reference from which each
+/// realization of the random model finds its own ([`SpectralStepper::near`]). `None` when the
+/// mean map has no safe block form, or `drive` has another time step than the first run's.
+pub(crate) fn mean_map<'m>(
+    model: &'m DynamicModel,
+    omega: &[f64],
+    rigid: usize,
+    drive: &Drive,
+) -> Option<&'m MapForm> {
+    let (dt, form) = model.mean_map.get_or_init(|| {
+        let form = dense_system(model, omega, rigid, &Germs::default(), drive.dt)
+            .and_then(|sys| SpectralStepper::map_form(&sys, drive));
+        (drive.dt.to_bits(), form.ok())
+    });
+    if *dt == drive.dt.to_bits() {
+        form.as_ref()
+    } else {
+        None
+    }
 }
 
 /// the step operators of the full-order model (structural germs need a reduced model).

@@ -1,0 +1,673 @@
+//! the block form of a step map near one whose form is known: a realization of the random
+//! reduced model (dispersions of the order of `1e-3`) near the mean model, without a dense
+//! eigendecomposition.
+//!
+//! with `T₀ Q₀ = Q₀ B₀` ([`MapForm`]), `W = Q₀⁻¹ T Q₀` is block diagonal up to a small
+//! coupling. in three steps, each a change of basis that is checked at the end:
+//! 1. each diagonal `2 × 2` block of `W` is brought to its canonical form `C_i` (`[[a, b],
+//!    [-b, a]]` for the pair `a ± i b`, `diag(λ_1, λ_2)` for two real eigenvalues);
+//! 2. blocks coupled by more than [`CLUSTER_COUPLING`] times the distance of their
+//!    eigenvalues (nearly equal frequencies of an axial and a torsional mode) form a cluster,
+//!    put in block form together ([`block_diagonalise`] of its small matrix);
+//! 3. with `W = C + F` (`C` block diagonal), `W (I + P) = (I + P) D` for `P` without diagonal
+//!    blocks and `D` block diagonal is the fixed point
+//!    `C_i P_ij - P_ij C_j = -F_ij - (F P)_ij + P_ij Δ_j` (`i ≠ j`),
+//!    `D_j = C_j + Δ_j`, `Δ_j = F_jj + (F P)_jj`: one product `F P` per iteration and a
+//!    `2 × 2` Sylvester equation per pair of blocks. it converges linearly (at 30 + 60 modes
+//!    and the presets' dispersions, `|P| ≈ 5e-3` and about 11 iterations to a change of
+//!    1e-15: a factor of about 100 every two).
+//!
+//! then `Q = Q₀ S V (I + P)` and `B = diag(D_j)`, checked as a dense form is (`Q⁻¹ Q = I`,
+//! `Q⁻¹ T Q = B`). a map too far from the reference (large clusters, no convergence) is an
+//! error: the caller then takes [`block_diagonalise`] of the map itself.
+
+// the blocks are indexed by position in several arrays at once: explicit indices read best.
+#![allow(clippy::needless_range_loop)]
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, Par};
+
+use super::block_form::{block_diagonalise, checked, BlockForm};
+use crate::error::{DrillError, Result};
+
+/// blocks coupled more than this (`max |W_ij| / gap_ij`) are put in block form together.
+pub const CLUSTER_COUPLING: f64 = 0.01;
+/// the largest cluster, in blocks.
+pub const CLUSTER_MAX: usize = 16;
+/// the iterations of the fixed point and its stop: the largest change of `P`.
+pub const ITERATIONS: usize = 40;
+pub const STOP: f64 = 1e-15;
+/// the largest `|P_ij|` accepted (`I + P` well conditioned).
+const P_MAX: f64 = 0.5;
+
+/// a step map and its block form: the reference of the maps near it.
+#[derive(Debug, Clone)]
+pub struct MapForm {
+    /// `T`, row-major `m × m`.
+    pub t: Vec<f64>,
+    pub form: BlockForm,
+}
+
+impl MapForm {
+    /// `t` (row-major `m × m`) with its block form ([`block_diagonalise`]).
+    pub fn new(t: Vec<f64>, m: usize) -> Result<Self> {
+        let form = block_diagonalise(&t, m)?;
+        Ok(Self { t, form })
+    }
+}
+
+/// the canonical form of a `2 × 2` block: `[[a, b], [-b, a]]` (eigenvalues `a ± i b`,
+/// `b ≠ 0`) or `diag(l1, l2)`.
+#[derive(Debug, Clone, Copy)]
+enum Canon {
+    Pair { a: f64, b: f64 },
+    Reals { l1: f64, l2: f64 },
+}
+
+impl Canon {
+    /// of a block `[b11, b12, b21, b22]` of a [`BlockForm`].
+    fn of_block(b: [f64; 4]) -> Self {
+        if b[1] != 0.0 {
+            Canon::Pair { a: b[0], b: b[1] }
+        } else {
+            Canon::Reals { l1: b[0], l2: b[3] }
+        }
+    }
+
+    fn block(self) -> [f64; 4] {
+        match self {
+            Canon::Pair { a, b } => [a, b, -b, a],
+            Canon::Reals { l1, l2 } => [l1, 0.0, 0.0, l2],
+        }
+    }
+
+    /// the eigenvalues `(re, im)`.
+    fn eigenvalues(self) -> [(f64, f64); 2] {
+        match self {
+            Canon::Pair { a, b } => [(a, b), (a, -b)],
+            Canon::Reals { l1, l2 } => [(l1, 0.0), (l2, 0.0)],
+        }
+    }
+}
+
+/// `S` (row-major) with `S⁻¹ D S` canonical, the canonical form, and `S⁻¹`; `None` when `S`
+/// would be ill-conditioned (a nearly defective block).
+#[inline(always)]
+fn canonical(d: [f64; 4]) -> Option<([f64; 4], Canon, [f64; 4])> {
+    let [w00, w01, w10, w11] = d;
+    let mean = 0.5 * (w00 + w11);
+    let hd = 0.5 * (w00 - w11);
+    let disc = hd * hd + w01 * w10;
+    let (s, c) = if disc < 0.0 {
+        // λ = mean + i b with b = sign(w01) sqrt(-disc): the eigenvector (1, (λ - w00) / w01)
+        // gives the columns (Re v, Im v) and S⁻¹ D S = [[mean, b], [-b, mean]].
+        if w01 == 0.0 {
+            return None;
+        }
+        let b = w01.signum() * (-disc).sqrt();
+        ([1.0, 0.0, -hd / w01, b / w01], Canon::Pair { a: mean, b })
+    } else if w01 == 0.0 && w10 == 0.0 {
+        ([1.0, 0.0, 0.0, 1.0], Canon::Reals { l1: w00, l2: w11 })
+    } else {
+        // l1 the eigenvalue nearer w00, eigenvectors (1, w10 / (l1 - w11)) and
+        // (w01 / (l2 - w00), 1), with l1 - w11 = -(l2 - w00) = hd + sign(hd) r.
+        let r = disc.sqrt();
+        let sg = if hd >= 0.0 { 1.0 } else { -1.0 };
+        let den = hd + sg * r;
+        if den == 0.0 {
+            return None;
+        }
+        (
+            [1.0, -w01 / den, w10 / den, 1.0],
+            Canon::Reals {
+                l1: mean + sg * r,
+                l2: mean - sg * r,
+            },
+        )
+    };
+    let det = s[0] * s[3] - s[1] * s[2];
+    let sinv = [s[3] / det, -s[1] / det, -s[2] / det, s[0] / det];
+    let size = |a: [f64; 4]| (a[0].abs() + a[1].abs()).max(a[2].abs() + a[3].abs());
+    let cond = size(s) * size(sinv);
+    (cond.is_finite() && cond <= 1e4).then_some((s, c, sinv))
+}
+
+/// the `2 × 2` product `x y` (row-major).
+#[inline(always)]
+fn mul2(x: [f64; 4], y: [f64; 4]) -> [f64; 4] {
+    [
+        x[0] * y[0] + x[1] * y[2],
+        x[0] * y[1] + x[1] * y[3],
+        x[2] * y[0] + x[3] * y[2],
+        x[2] * y[1] + x[3] * y[3],
+    ]
+}
+
+/// columns `idx` of `a` (column-major, `m` rows) times `s` (`k × k` row-major, `k =
+/// idx.len()`).
+#[inline(always)]
+fn right(a: &mut [f64], m: usize, idx: &[usize], s: &[f64]) {
+    let k = idx.len();
+    let old: Vec<f64> = idx.iter().flat_map(|&c| col(a, m, c).to_vec()).collect();
+    for (c, &j) in idx.iter().enumerate() {
+        let out = &mut a[j * m..(j + 1) * m];
+        out.iter_mut().for_each(|x| *x = 0.0);
+        for l in 0..k {
+            let w = s[l * k + c];
+            for (o, x) in out.iter_mut().zip(&old[l * m..(l + 1) * m]) {
+                *o += x * w;
+            }
+        }
+    }
+}
+
+/// rows `idx` of `a` (column-major, `m` rows) replaced by `s` times them.
+#[inline(always)]
+fn left(a: &mut [f64], m: usize, idx: &[usize], s: &[f64]) {
+    let k = idx.len();
+    let mut old = vec![0.0; k];
+    for column in a.chunks_exact_mut(m) {
+        for (o, &r) in old.iter_mut().zip(idx) {
+            *o = column[r];
+        }
+        for (r, &row) in idx.iter().enumerate() {
+            column[row] = (0..k).map(|l| s[r * k + l] * old[l]).sum();
+        }
+    }
+}
+
+/// the solution `P` of `C_i P - P C_j = R` (`2 × 2`, row-major).
+#[derive(Debug, Clone, Copy)]
+enum Sylvester {
+    /// both blocks pairs: `P = x I + y J + u K_1 + v K_2` (`J = [[0, 1], [-1, 0]]`, `K_1 =
+    /// diag(1, -1)`, `K_2 = [[0, 1], [1, 0]]`) with `x + i y = (x_R + i y_R) / (Δa + i Δb)`
+    /// and `u + i v = (u_R + i v_R) / (Δa - i Σb)`: the reciprocals `[re₊, im₊, re₋, im₋]`.
+    Pairs([f64; 4]),
+    /// the Kronecker system `(C_i ⊗ I - I ⊗ C_jᵀ) vec P = vec R`.
+    General([f64; 16]),
+}
+
+impl Sylvester {
+    /// of the blocks `ci`, `cj`, with the distance of their eigenvalues.
+    #[inline(always)]
+    fn new(ci: Canon, cj: Canon) -> (Self, f64) {
+        if let (Canon::Pair { a: ai, b: bi }, Canon::Pair { a: aj, b: bj }) = (ci, cj) {
+            let (da, db, sb) = (ai - aj, bi - bj, bi + bj);
+            let (np, nm) = (da * da + db * db, da * da + sb * sb);
+            let gap = np.min(nm).sqrt();
+            return (Sylvester::Pairs([da / np, -db / np, da / nm, sb / nm]), gap);
+        }
+        let (x, y) = (ci.block(), cj.block());
+        let mut k = [0.0; 16];
+        // vec P = [p00, p01, p10, p11]: (C_i P)_rc = Σ_l x_rl p_lc, (P C_j)_rc = Σ_l p_rl y_lc.
+        for r in 0..2 {
+            for c in 0..2 {
+                for l in 0..2 {
+                    k[(2 * r + c) * 4 + 2 * l + c] += x[2 * r + l];
+                    k[(2 * r + c) * 4 + 2 * r + l] -= y[2 * l + c];
+                }
+            }
+        }
+        let gap = ci
+            .eigenvalues()
+            .iter()
+            .flat_map(|p| cj.eigenvalues().map(|q| (p.0 - q.0).hypot(p.1 - q.1)))
+            .fold(f64::INFINITY, f64::min);
+        (Sylvester::General(k), gap)
+    }
+
+    #[inline(always)]
+    fn solve(&self, r: [f64; 4]) -> [f64; 4] {
+        match self {
+            Sylvester::Pairs([pr, pi, mr, mi]) => {
+                let (xr, yr) = (0.5 * (r[0] + r[3]), 0.5 * (r[1] - r[2]));
+                let (ur, vr) = (0.5 * (r[0] - r[3]), 0.5 * (r[1] + r[2]));
+                let (x, y) = (xr * pr - yr * pi, xr * pi + yr * pr);
+                let (u, v) = (ur * mr - vr * mi, ur * mi + vr * mr);
+                [x + u, y + v, v - y, x - u]
+            }
+            Sylvester::General(k) => solve4(*k, r),
+        }
+    }
+}
+
+/// `K x = r` (`4 × 4`, Gaussian elimination with partial pivoting; NaN when singular).
+#[inline(always)]
+fn solve4(mut k: [f64; 16], mut r: [f64; 4]) -> [f64; 4] {
+    for c in 0..4 {
+        let p = (c..4)
+            .max_by(|&a, &b| k[a * 4 + c].abs().total_cmp(&k[b * 4 + c].abs()))
+            .expect("rows left");
+        if p != c {
+            for j in 0..4 {
+                k.swap(c * 4 + j, p * 4 + j);
+            }
+            r.swap(c, p);
+        }
+        let d = k[c * 4 + c];
+        for i in c + 1..4 {
+            let f = k[i * 4 + c] / d;
+            for j in c..4 {
+                k[i * 4 + j] -= f * k[c * 4 + j];
+            }
+            r[i] -= f * r[c];
+        }
+    }
+    let mut x = [0.0; 4];
+    for c in (0..4).rev() {
+        let s: f64 = (c + 1..4).map(|j| k[c * 4 + j] * x[j]).sum();
+        x[c] = (r[c] - s) / k[c * 4 + c];
+    }
+    x
+}
+
+/// `max |y - x|` and `max |y|` (NaN when `y` is not finite), eight lanes at a time.
+#[inline(always)]
+fn changes(x: &[f64], y: &[f64]) -> (f64, f64) {
+    let (mut change, mut largest, mut sum) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
+    for (a, b) in x.chunks_exact(8).zip(y.chunks_exact(8)) {
+        for k in 0..8 {
+            change[k] = change[k].max((b[k] - a[k]).abs());
+            largest[k] = largest[k].max(b[k].abs());
+            sum[k] += b[k];
+        }
+    }
+    for (a, b) in x
+        .chunks_exact(8)
+        .remainder()
+        .iter()
+        .zip(y.chunks_exact(8).remainder())
+    {
+        change[0] = change[0].max((b - a).abs());
+        largest[0] = largest[0].max(b.abs());
+        sum[0] += b;
+    }
+    let finite = sum.iter().sum::<f64>().is_finite();
+    let max = |v: [f64; 8]| v.into_iter().fold(0.0, f64::max);
+    if finite {
+        (max(change), max(largest))
+    } else {
+        (f64::NAN, f64::NAN)
+    }
+}
+
+fn far(why: String) -> DrillError {
+    DrillError::Numerical(format!("the step map is too far from its reference: {why}"))
+}
+
+/// the distance of the eigenvalues of two canonical blocks (for two pairs, that of the
+/// denominators of [`Sylvester::Pairs`]).
+#[inline(always)]
+fn gap(ci: Canon, cj: Canon) -> f64 {
+    if let (Canon::Pair { a: ai, b: bi }, Canon::Pair { a: aj, b: bj }) = (ci, cj) {
+        let da = ai - aj;
+        return (da * da + (bi - bj).powi(2).min((bi + bj).powi(2))).sqrt();
+    }
+    ci.eigenvalues()
+        .iter()
+        .flat_map(|p| cj.eigenvalues().map(|q| (p.0 - q.0).hypot(p.1 - q.1)))
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// column `c` of a column-major matrix of `m` rows.
+#[inline(always)]
+fn col(a: &[f64], m: usize, c: usize) -> &[f64] {
+    &a[c * m..(c + 1) * m]
+}
+
+/// block `(i, j)` (row-major `2 × 2`) of a column-major matrix of `m` rows.
+#[inline(always)]
+fn block(a: &[f64], m: usize, i: usize, j: usize) -> [f64; 4] {
+    let (c0, c1) = (col(a, m, 2 * j), col(a, m, 2 * j + 1));
+    [c0[2 * i], c1[2 * i], c0[2 * i + 1], c1[2 * i + 1]]
+}
+
+/// the block form of `t` (row-major `m × m`) from that of the nearby map `near`; an error
+/// when it cannot be reached this way (then [`block_diagonalise`] of `t`).
+#[inline(always)]
+pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<BlockForm> {
+    use faer::{MatMut, MatRef};
+    if t == near.t.as_slice() {
+        return Ok(near.form.clone());
+    }
+    if !m.is_multiple_of(2) || near.t.len() != m * m || near.form.blocks.len() != m / 2 {
+        return Err(far("not of the reference's size".into()));
+    }
+    let nb = m / 2;
+    let tm = MatRef::from_row_major_slice(t, m, m);
+    let q0 = MatRef::from_row_major_slice(&near.form.q, m, m);
+    let q0inv = MatRef::from_row_major_slice(&near.form.qinv, m, m);
+    // W = Q₀⁻¹ T Q₀ and the basis Q₀, column-major from here on.
+    let mut tq = vec![0.0; m * m];
+    let mut w = vec![0.0; m * m];
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut tq, m, m),
+        Accum::Replace,
+        tm,
+        q0,
+        1.0,
+        Par::Seq,
+    );
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut w, m, m),
+        Accum::Replace,
+        q0inv,
+        MatRef::from_column_major_slice(&tq, m, m),
+        1.0,
+        Par::Seq,
+    );
+    let mut basis = tq;
+    for c in 0..m {
+        for (r, x) in basis[c * m..(c + 1) * m].iter_mut().enumerate() {
+            *x = near.form.q[r * m + c];
+        }
+    }
+
+    // 1. canonical diagonal blocks: W ← S⁻¹ W S, basis ← basis S (S block diagonal).
+    let mut canon = Vec::with_capacity(nb);
+    let mut s = Vec::with_capacity(nb);
+    let mut sinv = Vec::with_capacity(nb);
+    for i in 0..nb {
+        let (si, c, si_inv) =
+            canonical(block(&w, m, i, i)).ok_or_else(|| far(format!("block {i} is defective")))?;
+        canon.push(c);
+        s.push(si);
+        sinv.push(si_inv);
+    }
+    for j in 0..nb {
+        let (c0, rest) = w[2 * j * m..(2 * j + 2) * m].split_at_mut(m);
+        for i in 0..nb {
+            let (r0, r1) = (2 * i, 2 * i + 1);
+            let x = mul2(mul2(sinv[i], [c0[r0], rest[r0], c0[r1], rest[r1]]), s[j]);
+            (c0[r0], rest[r0], c0[r1], rest[r1]) = (x[0], x[1], x[2], x[3]);
+        }
+        let (b0, b1) = basis[2 * j * m..(2 * j + 2) * m].split_at_mut(m);
+        let sj = s[j];
+        for (x, y) in b0.iter_mut().zip(b1.iter_mut()) {
+            (*x, *y) = (*x * sj[0] + *y * sj[2], *x * sj[1] + *y * sj[3]);
+        }
+    }
+
+    // 2. clusters of strongly coupled blocks (union-find), each put in block form.
+    let mut root: Vec<usize> = (0..nb).collect();
+    fn find(root: &mut [usize], mut x: usize) -> usize {
+        while root[x] != x {
+            root[x] = root[root[x]];
+            x = root[x];
+        }
+        x
+    }
+    for j in 0..nb {
+        for i in (0..nb).filter(|&i| i != j) {
+            let coupling = block(&w, m, i, j)
+                .iter()
+                .fold(0.0f64, |a, x| a.max(x.abs()));
+            // (a NaN coupling or gap joins them too.)
+            let weak = coupling <= CLUSTER_COUPLING * gap(canon[i], canon[j]);
+            if !weak {
+                let (ri, rj) = (find(&mut root, i), find(&mut root, j));
+                root[ri] = rj;
+            }
+        }
+    }
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); nb];
+    for i in 0..nb {
+        let r = find(&mut root, i);
+        members[r].push(i);
+    }
+    for cluster in members.iter().filter(|c| c.len() > 1) {
+        if cluster.len() > CLUSTER_MAX {
+            return Err(far(format!(
+                "{} blocks coupled together (at most {CLUSTER_MAX})",
+                cluster.len()
+            )));
+        }
+        let idx: Vec<usize> = cluster.iter().flat_map(|&b| [2 * b, 2 * b + 1]).collect();
+        let k = idx.len();
+        let sub: Vec<f64> = (0..k * k).map(|p| w[idx[p % k] * m + idx[p / k]]).collect();
+        let f = block_diagonalise(&sub, k)?;
+        left(&mut w, m, &idx, &f.qinv);
+        right(&mut w, m, &idx, &f.q);
+        right(&mut basis, m, &idx, &f.q);
+        for (slot, b) in cluster.iter().zip(&f.blocks) {
+            canon[*slot] = Canon::of_block(*b);
+        }
+    }
+
+    // 3. the fixed point for P, with F = W - C.
+    let mut f = w;
+    for (i, c) in canon.iter().enumerate() {
+        let cb = c.block();
+        let (r0, r1) = (2 * i, 2 * i + 1);
+        f[r0 * m + r0] -= cb[0];
+        f[r1 * m + r0] -= cb[1];
+        f[r0 * m + r1] -= cb[2];
+        f[r1 * m + r1] -= cb[3];
+    }
+    let pair: Vec<bool> = canon
+        .iter()
+        .map(|c| matches!(c, Canon::Pair { .. }))
+        .collect();
+    // the reciprocals of the pairs of pairs (column block j, row block i at j nb + i).
+    let recip: Vec<[f64; 4]> = (0..nb * nb)
+        .map(|q| match Sylvester::new(canon[q % nb], canon[q / nb]).0 {
+            Sylvester::Pairs(r) => r,
+            Sylvester::General(_) => [f64::NAN; 4],
+        })
+        .collect();
+    // P and its next iterate, and F P, column-major.
+    let mut p = vec![0.0; m * m];
+    let mut next = vec![0.0; m * m];
+    let mut fp = vec![0.0; m * m];
+    let mut converged = false;
+    for iteration in 0..ITERATIONS {
+        if iteration > 0 {
+            matmul(
+                MatMut::from_column_major_slice_mut(&mut fp, m, m),
+                Accum::Replace,
+                MatRef::from_column_major_slice(&f, m, m),
+                MatRef::from_column_major_slice(&p, m, m),
+                1.0,
+                Par::Seq,
+            );
+        }
+        for j in 0..nb {
+            let (c0, c1) = (2 * j, 2 * j + 1);
+            let (f0, f1) = (col(&f, m, c0), col(&f, m, c1));
+            let (g0, g1) = (col(&fp, m, c0), col(&fp, m, c1));
+            let (p0, p1) = (col(&p, m, c0), col(&p, m, c1));
+            let (n0, n1) = next[c0 * m..(c1 + 1) * m].split_at_mut(m);
+            // Δ_j = F_jj + (F P)_jj (row-major).
+            let delta = [
+                f0[c0] + g0[c0],
+                f1[c0] + g1[c0],
+                f0[c1] + g0[c1],
+                f1[c1] + g1[c1],
+            ];
+            for i in (0..nb).filter(|&i| i != j) {
+                let (r0, r1) = (2 * i, 2 * i + 1);
+                let pd = mul2([p0[r0], p1[r0], p0[r1], p1[r1]], delta);
+                let r = [
+                    -f0[r0] - g0[r0] + pd[0],
+                    -f1[r0] - g1[r0] + pd[1],
+                    -f0[r1] - g0[r1] + pd[2],
+                    -f1[r1] - g1[r1] + pd[3],
+                ];
+                let x = if pair[i] && pair[j] {
+                    Sylvester::Pairs(recip[j * nb + i]).solve(r)
+                } else {
+                    Sylvester::new(canon[i], canon[j]).0.solve(r)
+                };
+                (n0[r0], n1[r0], n0[r1], n1[r1]) = (x[0], x[1], x[2], x[3]);
+            }
+        }
+        let (change, largest) = changes(&p, &next);
+        std::mem::swap(&mut p, &mut next);
+        if !(change.is_finite() && largest <= P_MAX) {
+            return Err(far(format!("|P| = {largest:e}, change {change:e}")));
+        }
+        if change <= STOP {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        return Err(far(format!("no convergence in {ITERATIONS} iterations")));
+    }
+    // D_j = C_j + F_jj + (F P)_jj with the final P (the diagonal blocks of F P only).
+    let blocks: Vec<[f64; 4]> = (0..nb)
+        .map(|j| {
+            let cb = canon[j].block();
+            let fjj = block(&f, m, j, j);
+            let mut d: [f64; 4] = std::array::from_fn(|k| cb[k] + fjj[k]);
+            for r in 0..2 {
+                for c in 0..2 {
+                    let pc = col(&p, m, 2 * j + c);
+                    d[2 * r + c] += (0..m).map(|l| f[l * m + 2 * j + r] * pc[l]).sum::<f64>();
+                }
+            }
+            d
+        })
+        .collect();
+    // Q = basis (I + P).
+    let mut q = Mat::<f64>::from_fn(m, m, |i, j| basis[j * m + i]);
+    matmul(
+        q.as_mut(),
+        Accum::Add,
+        MatRef::from_column_major_slice(&basis, m, m),
+        MatRef::from_column_major_slice(&p, m, m),
+        1.0,
+        Par::Seq,
+    );
+    checked(tm, q, blocks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use faer::linalg::solvers::DenseSolveCore;
+
+    /// `p d p⁻¹` for a block diagonal `d` of the given blocks and a basis `p` (row-major).
+    fn similar(blocks: &[[f64; 4]], p: &Mat<f64>) -> Vec<f64> {
+        let m = 2 * blocks.len();
+        let d = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i / 2 == j / 2 {
+                blocks[i / 2][2 * (i % 2) + j % 2]
+            } else {
+                0.0
+            }
+        });
+        let t = p * &d * p.partial_piv_lu().inverse();
+        (0..m * m).map(|k| t[(k / m, k % m)]).collect()
+    }
+
+    #[test]
+    fn canonical_blocks_of_pairs_and_reals() {
+        for d in [
+            [0.9, 0.3, -0.31, 0.88],
+            [0.9, -0.3, 0.28, 0.91],
+            [0.5, 0.01, 0.02, -0.2],
+            [0.5, 0.0, 0.0, -0.2],
+        ] {
+            let (s, c, sinv) = canonical(d).unwrap();
+            let back = mul2(mul2(sinv, d), s);
+            for (x, y) in back.iter().zip(c.block()) {
+                assert!((x - y).abs() < 1e-14, "{d:?}: {back:?} vs {:?}", c.block());
+            }
+        }
+        // a Jordan block has no well-conditioned canonical basis.
+        assert!(canonical([1.0, 1.0, 0.0, 1.0]).is_none());
+    }
+
+    #[test]
+    fn sylvester_solutions_solve_the_block_equation() {
+        let blocks = [
+            Canon::Pair { a: 0.9, b: 0.2 },
+            Canon::Pair { a: 0.8, b: -0.25 },
+            Canon::Reals { l1: 0.5, l2: -0.1 },
+        ];
+        let r = [0.3, -0.7, 1.1, 0.2];
+        for (i, ci) in blocks.iter().copied().enumerate() {
+            // (a block with itself: a singular equation, never solved.)
+            for (_, cj) in blocks.iter().copied().enumerate().filter(|(j, _)| *j != i) {
+                let (s, _) = Sylvester::new(ci, cj);
+                let x = s.solve(r);
+                let (a, b) = (mul2(ci.block(), x), mul2(x, cj.block()));
+                for k in 0..4 {
+                    assert!((a[k] - b[k] - r[k]).abs() < 1e-12, "{ci:?} {cj:?}");
+                }
+            }
+        }
+    }
+
+    /// a reference map and a perturbed one with two nearly equal pairs (a cluster): the
+    /// near form is a checked block form of the perturbed map, with its eigenvalues.
+    #[test]
+    fn the_near_form_of_a_perturbed_map_is_its_block_form() {
+        let nb = 6;
+        let m = 2 * nb;
+        let pairs: Vec<[f64; 4]> = (0..nb)
+            .map(|k| {
+                let (r, th) = (0.99 - 0.01 * k as f64, 0.05 + 0.04 * k as f64);
+                // blocks 2 and 3 nearly equal: a cluster.
+                let th = if k == 3 { 0.05 + 0.04 * 2.0 + 1e-5 } else { th };
+                [r * th.cos(), r * th.sin(), -r * th.sin(), r * th.cos()]
+            })
+            .collect();
+        let p0 = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i == j {
+                1.0
+            } else {
+                0.1 * ((3 * i + 5 * j) % 7) as f64 / 7.0
+            }
+        });
+        let t0 = similar(&pairs, &p0);
+        let near = MapForm::new(t0.clone(), m).unwrap();
+        // a perturbation of relative size 1e-3.
+        let t: Vec<f64> = t0
+            .iter()
+            .enumerate()
+            .map(|(k, x)| x + 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
+            .collect();
+        let form = block_diagonalise_near(&t, m, &near).unwrap();
+        // the eigenvalues of the blocks are those of the map (faer's, on t itself).
+        let dense = block_diagonalise(&t, m).unwrap();
+        let spectrum = |blocks: &[[f64; 4]]| {
+            let mut e: Vec<(f64, f64)> = blocks
+                .iter()
+                .flat_map(|b| {
+                    let (_, c, _) = canonical(*b).unwrap();
+                    c.eigenvalues()
+                })
+                .collect();
+            e.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
+            e
+        };
+        for (x, y) in spectrum(&form.blocks).iter().zip(spectrum(&dense.blocks)) {
+            assert!(
+                (x.0 - y.0).abs() < 1e-12 && (x.1 - y.1).abs() < 1e-12,
+                "{x:?} {y:?}"
+            );
+        }
+        // the reference itself gives its own form back, bit for bit.
+        let same = block_diagonalise_near(&t0, m, &near).unwrap();
+        assert_eq!(same.q, near.form.q);
+        // a map whose coupled blocks exceed CLUSTER_MAX is refused (then the dense form).
+        let wide = 2 * (CLUSTER_MAX + 2);
+        let rot: Vec<[f64; 4]> = (0..wide / 2)
+            .map(|k| {
+                let th = 0.1 + 1e-4 * k as f64;
+                [th.cos(), th.sin(), -th.sin(), th.cos()]
+            })
+            .collect();
+        let t1 = similar(&rot, &Mat::<f64>::identity(wide, wide));
+        let near = MapForm::new(t1.clone(), wide).unwrap();
+        let t2: Vec<f64> = t1
+            .iter()
+            .enumerate()
+            .map(|(k, x)| x + 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
+            .collect();
+        let e = block_diagonalise_near(&t2, wide, &near).unwrap_err();
+        assert!(e.to_string().contains("coupled together"), "{e}");
+    }
+}
