@@ -188,14 +188,13 @@ enum Sylvester {
 }
 
 impl Sylvester {
-    /// of the blocks `ci`, `cj`, with the distance of their eigenvalues.
+    /// of the blocks `ci`, `cj` (their distance is [`gap`]).
     #[inline(always)]
-    fn new(ci: Canon, cj: Canon) -> (Self, f64) {
+    fn new(ci: Canon, cj: Canon) -> Self {
         if let (Canon::Pair { a: ai, b: bi }, Canon::Pair { a: aj, b: bj }) = (ci, cj) {
             let (da, db, sb) = (ai - aj, bi - bj, bi + bj);
             let (np, nm) = (da * da + db * db, da * da + sb * sb);
-            let gap = np.min(nm).sqrt();
-            return (Sylvester::Pairs([da / np, -db / np, da / nm, sb / nm]), gap);
+            return Sylvester::Pairs([da / np, -db / np, da / nm, sb / nm]);
         }
         let (x, y) = (ci.block(), cj.block());
         let mut k = [0.0; 16];
@@ -208,12 +207,7 @@ impl Sylvester {
                 }
             }
         }
-        let gap = ci
-            .eigenvalues()
-            .iter()
-            .flat_map(|p| cj.eigenvalues().map(|q| (p.0 - q.0).hypot(p.1 - q.1)))
-            .fold(f64::INFINITY, f64::min);
-        (Sylvester::General(k), gap)
+        Sylvester::General(k)
     }
 
     #[inline(always)]
@@ -450,7 +444,7 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
         .collect();
     // the reciprocals of the pairs of pairs (column block j, row block i at j nb + i).
     let recip: Vec<[f64; 4]> = (0..nb * nb)
-        .map(|q| match Sylvester::new(canon[q % nb], canon[q / nb]).0 {
+        .map(|q| match Sylvester::new(canon[q % nb], canon[q / nb]) {
             Sylvester::Pairs(r) => r,
             Sylvester::General(_) => [f64::NAN; 4],
         })
@@ -496,7 +490,7 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
                 let x = if pair[i] && pair[j] {
                     Sylvester::Pairs(recip[j * nb + i]).solve(r)
                 } else {
-                    Sylvester::new(canon[i], canon[j]).0.solve(r)
+                    Sylvester::new(canon[i], canon[j]).solve(r)
                 };
                 (n0[r0], n1[r0], n0[r1], n1[r1]) = (x[0], x[1], x[2], x[3]);
             }
@@ -590,7 +584,7 @@ mod tests {
         for (i, ci) in blocks.iter().copied().enumerate() {
             // (a block with itself: a singular equation, never solved.)
             for (_, cj) in blocks.iter().copied().enumerate().filter(|(j, _)| *j != i) {
-                let (s, _) = Sylvester::new(ci, cj);
+                let s = Sylvester::new(ci, cj);
                 let x = s.solve(r);
                 let (a, b) = (mul2(ci.block(), x), mul2(x, cj.block()));
                 for k in 0..4 {
@@ -624,11 +618,13 @@ mod tests {
         let t0 = similar(&pairs, &p0);
         let near = MapForm::new(t0.clone(), m).unwrap();
         // a perturbation of relative size 1e-3.
-        let t: Vec<f64> = t0
-            .iter()
-            .enumerate()
-            .map(|(k, x)| x + 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
-            .collect();
+        let perturbed = |t: &[f64]| -> Vec<f64> {
+            t.iter()
+                .enumerate()
+                .map(|(k, x)| x + 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
+                .collect()
+        };
+        let t = perturbed(&t0);
         let form = block_diagonalise_near(&t, m, &near).unwrap();
         // the eigenvalues of the blocks are those of the map (faer's, on t itself).
         let dense = block_diagonalise(&t, m).unwrap();
@@ -662,12 +658,7 @@ mod tests {
             .collect();
         let t1 = similar(&rot, &Mat::<f64>::identity(wide, wide));
         let near = MapForm::new(t1.clone(), wide).unwrap();
-        let t2: Vec<f64> = t1
-            .iter()
-            .enumerate()
-            .map(|(k, x)| x + 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
-            .collect();
-        let e = block_diagonalise_near(&t2, wide, &near).unwrap_err();
+        let e = block_diagonalise_near(&perturbed(&t1), wide, &near).unwrap_err();
         assert!(e.to_string().contains("coupled together"), "{e}");
     }
 }

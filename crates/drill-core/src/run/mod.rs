@@ -22,8 +22,11 @@ use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::{self, Kernel, Task};
 use crate::modal::{DynamicModel, Structure};
-use crate::newmark::near_form::block_diagonalise_near;
-use crate::newmark::{Batch, NewmarkStepper, SpectralBatch, SpectralStepper, Steppers, TriBatch};
+use crate::newmark::near_form::{block_diagonalise_near, MapForm};
+use crate::newmark::{
+    Batch, DenseSystem, Drive, LinearSystem, NewmarkStepper, SpectralBatch, SpectralStepper,
+    Steppers, TriBatch,
+};
 use crate::params::Params;
 pub use crate::response::{History, Record, Simulation};
 use crate::uncertainty::Germs;
@@ -247,35 +250,39 @@ fn alone<B: Batch<f64, 1>>(kernel: Kernel, lane: Lane, batch: &mut B) -> Result<
 /// whether a run of the reduced `model` with `germs` takes the spectral step (rather than
 /// falling back to the dense one); `false` for the full-order model.
 pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
-    let Structure::Modal { omega, rigid, .. } = &model.structure else {
-        return Ok(false);
-    };
-    let dt = params.integration.time_step;
     let law = BitRock::new(&params.bit_rock, germs.bit_rock);
-    let sys = dense_system(model, omega, *rigid, germs, dt)?;
-    let s0 = Start::new(model, &sys, &law);
-    let rows = output_rows(model);
-    let run = Run::new(params, model, &rows, Record::Nothing, None);
-    let drive = run.drive();
-    let near = mean_map(model, omega, *rigid, &drive);
-    Ok(SpectralStepper::near(&sys, &drive, &s0.state, Kernel::Portable, near).is_ok())
+    step_setup(params, model, germs, |sys, drive, near| {
+        let s0 = Start::new(model, sys, &law);
+        SpectralStepper::near(sys, drive, &s0.state, Kernel::Portable, near).is_ok()
+    })
 }
 
 /// whether the block form of the step map of a run of the reduced `model` with `germs` is found
 /// from the mean model's ([`crate::newmark::near_form`]), rather than by the map's own dense
 /// eigendecomposition; `false` for the full-order model.
 pub fn uses_near_form(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
+    step_setup(params, model, germs, |sys, drive, near| {
+        near.is_some_and(|near| {
+            let t = SpectralStepper::step_map(sys, drive);
+            block_diagonalise_near(&t, 2 * sys.dim(), near).is_ok()
+        })
+    })
+}
+
+/// `f` of the random system of a run of the reduced `model` with `germs`, its drive and the
+/// mean model's block form; `false` for the full-order model.
+fn step_setup(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+    f: impl FnOnce(&DenseSystem, &Drive, Option<&MapForm>) -> bool,
+) -> Result<bool> {
     let Structure::Modal { omega, rigid, .. } = &model.structure else {
         return Ok(false);
     };
-    let dt = params.integration.time_step;
-    let sys = dense_system(model, omega, *rigid, germs, dt)?;
+    let sys = dense_system(model, omega, *rigid, germs, params.integration.time_step)?;
     let rows = output_rows(model);
     let run = Run::new(params, model, &rows, Record::Nothing, None);
     let drive = run.drive();
-    let Some(near) = mean_map(model, omega, *rigid, &drive) else {
-        return Ok(false);
-    };
-    let t = SpectralStepper::step_map(&sys, &drive);
-    Ok(block_diagonalise_near(&t, 2 * omega.len(), near).is_ok())
+    Ok(f(&sys, &drive, mean_map(model, omega, *rigid, &drive)))
 }
