@@ -19,13 +19,20 @@ const _: () = assert!(
     "advance_avx2 handles LANES = 8 as two 4-wide halves, advance_avx512 as one register"
 );
 
+const _: () = assert!(
+    std::mem::align_of::<Blocks>() == 64 && std::mem::align_of::<BlockState>() == 64,
+    "each lane array of the block loop is one 64-byte cache line"
+);
+
 /// observed linear forms: the two bit velocities, then `bit_u · q`, strain and twist.
 pub const ROWS: usize = 5;
 
 /// the coefficients of `LANES` blocks, stored lane by lane (a layout the compiler turns into
-/// vector instructions without bounds checks).
+/// vector instructions without bounds checks), 64-byte aligned: an AVX-512 load of a lane
+/// array is one cache line (with 32-byte alignment, every other array of a `Vec` straddled
+/// two lines, and the block loop took about 1.6 times as long).
 #[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(32))]
+#[repr(C, align(64))]
 pub struct Blocks {
     /// `B`: `z1' = b[0] z1 + b[1] z2`, `z2' = b[2] z1 + b[3] z2`.
     pub b: [[f64; LANES]; 4],
@@ -40,9 +47,9 @@ pub struct Blocks {
 }
 
 /// `z` (the predictor of the current step in the eigenbasis) and `u = B z + c` (the next one
-/// without the current bit forces) of `LANES` blocks.
+/// without the current bit forces) of `LANES` blocks (64-byte aligned, as [`Blocks`]).
 #[derive(Debug, Clone, Copy, Default)]
-#[repr(C, align(32))]
+#[repr(C, align(64))]
 pub struct BlockState {
     pub z: [[f64; LANES]; 2],
     pub u: [[f64; LANES]; 2],

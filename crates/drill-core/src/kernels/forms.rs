@@ -10,6 +10,8 @@
 // the kernels index several parallel lane arrays by the same lane: explicit indices read best.
 #![allow(clippy::needless_range_loop)]
 
+use super::lanes::Lanes;
+
 /// the rows of one vector of lanes.
 pub const GROUP: usize = 8;
 
@@ -23,25 +25,27 @@ pub const TILE: usize = 4;
 const TILED: usize = 512;
 
 /// a `rows × cols` matrix by groups of [`GROUP`] rows, column by column within a group
-/// (rows past `rows` are zero).
+/// (rows past `rows` are zero). each column of a group is one 64-byte aligned [`Lanes`]: a
+/// vector load that never splits a cache line (split AVX-512 loads ran the norm kernel about
+/// 1.5 times slower).
 #[derive(Debug, Clone, Default)]
 pub struct RowGroups {
     rows: usize,
     cols: usize,
-    data: Vec<[f64; GROUP]>,
+    data: Vec<Lanes<GROUP>>,
 }
 
 impl RowGroups {
     /// the matrix of entries `a(i, j)`.
     pub fn new(rows: usize, cols: usize, a: impl Fn(usize, usize) -> f64) -> Self {
         let groups = rows.div_ceil(GROUP);
-        let mut data = vec![[0.0; GROUP]; groups * cols];
+        let mut data = vec![Lanes([0.0; GROUP]); groups * cols];
         for g in 0..groups {
             for j in 0..cols {
                 for r in 0..GROUP {
                     let i = g * GROUP + r;
                     if i < rows {
-                        data[g * cols + j][r] = a(i, j);
+                        data[g * cols + j].0[r] = a(i, j);
                     }
                 }
             }
@@ -66,14 +70,14 @@ impl RowGroups {
             for (cols, xs) in group[..body].chunks_exact(4).zip(x[..body].chunks_exact(4)) {
                 for k in 0..4 {
                     for r in 0..GROUP {
-                        acc[k][r] += cols[k][r] * xs[k];
+                        acc[k][r] += cols[k].0[r] * xs[k];
                     }
                 }
             }
             let mut tail = [0.0f64; GROUP];
             for (col, &xj) in group[body..].iter().zip(&x[body..]) {
                 for r in 0..GROUP {
-                    tail[r] += col[r] * xj;
+                    tail[r] += col.0[r] * xj;
                 }
             }
             let base = g * GROUP;
@@ -111,7 +115,7 @@ impl RowGroups {
                     for c in 0..TILE {
                         let xj = xs[c][body + j];
                         for r in 0..GROUP {
-                            tail[c][r] += col[r] * xj;
+                            tail[c][r] += col.0[r] * xj;
                         }
                     }
                 }
@@ -135,7 +139,7 @@ impl RowGroups {
 /// [`RowGroups::dots`] adds it for one vector (a product, then a sum).
 #[inline(always)]
 fn four_columns(
-    a: &[[f64; GROUP]],
+    a: &[Lanes<GROUP>],
     x4: &[&[[f64; 4]]; TILE],
     j: usize,
     acc: [&mut [[f64; GROUP]; TILE]; 4],
@@ -144,16 +148,16 @@ fn four_columns(
     for c in 0..TILE {
         let xc = x4[c][j];
         for r in 0..GROUP {
-            a0[c][r] += a[0][r] * xc[0];
+            a0[c][r] += a[0].0[r] * xc[0];
         }
         for r in 0..GROUP {
-            a1[c][r] += a[1][r] * xc[1];
+            a1[c][r] += a[1].0[r] * xc[1];
         }
         for r in 0..GROUP {
-            a2[c][r] += a[2][r] * xc[2];
+            a2[c][r] += a[2].0[r] * xc[2];
         }
         for r in 0..GROUP {
-            a3[c][r] += a[3][r] * xc[3];
+            a3[c][r] += a[3].0[r] * xc[3];
         }
     }
 }
@@ -222,8 +226,8 @@ impl RowGroups {
 /// arrays: the compiler keeps them in registers and runs the rows in the lanes).
 #[inline(always)]
 fn fused_pair<const FUSED: bool>(
-    a: &[[f64; GROUP]],
-    b: &[[f64; GROUP]],
+    a: &[Lanes<GROUP>],
+    b: &[Lanes<GROUP>],
     xt: &[[f64; FUSED_TILE]],
 ) -> [[[f64; GROUP]; FUSED_TILE]; 2] {
     let z = [0.0f64; GROUP];
@@ -231,22 +235,22 @@ fn fused_pair<const FUSED: bool>(
     let (mut b0, mut b1, mut b2, mut b3, mut b4, mut b5, mut b6, mut b7) = (z, z, z, z, z, z, z, z);
     for ((ca, cb), xj) in a.iter().zip(b).zip(xt) {
         for r in 0..GROUP {
-            a0[r] = madd::<FUSED>(ca[r], xj[0], a0[r]);
-            a1[r] = madd::<FUSED>(ca[r], xj[1], a1[r]);
-            a2[r] = madd::<FUSED>(ca[r], xj[2], a2[r]);
-            a3[r] = madd::<FUSED>(ca[r], xj[3], a3[r]);
-            a4[r] = madd::<FUSED>(ca[r], xj[4], a4[r]);
-            a5[r] = madd::<FUSED>(ca[r], xj[5], a5[r]);
-            a6[r] = madd::<FUSED>(ca[r], xj[6], a6[r]);
-            a7[r] = madd::<FUSED>(ca[r], xj[7], a7[r]);
-            b0[r] = madd::<FUSED>(cb[r], xj[0], b0[r]);
-            b1[r] = madd::<FUSED>(cb[r], xj[1], b1[r]);
-            b2[r] = madd::<FUSED>(cb[r], xj[2], b2[r]);
-            b3[r] = madd::<FUSED>(cb[r], xj[3], b3[r]);
-            b4[r] = madd::<FUSED>(cb[r], xj[4], b4[r]);
-            b5[r] = madd::<FUSED>(cb[r], xj[5], b5[r]);
-            b6[r] = madd::<FUSED>(cb[r], xj[6], b6[r]);
-            b7[r] = madd::<FUSED>(cb[r], xj[7], b7[r]);
+            a0[r] = madd::<FUSED>(ca.0[r], xj[0], a0[r]);
+            a1[r] = madd::<FUSED>(ca.0[r], xj[1], a1[r]);
+            a2[r] = madd::<FUSED>(ca.0[r], xj[2], a2[r]);
+            a3[r] = madd::<FUSED>(ca.0[r], xj[3], a3[r]);
+            a4[r] = madd::<FUSED>(ca.0[r], xj[4], a4[r]);
+            a5[r] = madd::<FUSED>(ca.0[r], xj[5], a5[r]);
+            a6[r] = madd::<FUSED>(ca.0[r], xj[6], a6[r]);
+            a7[r] = madd::<FUSED>(ca.0[r], xj[7], a7[r]);
+            b0[r] = madd::<FUSED>(cb.0[r], xj[0], b0[r]);
+            b1[r] = madd::<FUSED>(cb.0[r], xj[1], b1[r]);
+            b2[r] = madd::<FUSED>(cb.0[r], xj[2], b2[r]);
+            b3[r] = madd::<FUSED>(cb.0[r], xj[3], b3[r]);
+            b4[r] = madd::<FUSED>(cb.0[r], xj[4], b4[r]);
+            b5[r] = madd::<FUSED>(cb.0[r], xj[5], b5[r]);
+            b6[r] = madd::<FUSED>(cb.0[r], xj[6], b6[r]);
+            b7[r] = madd::<FUSED>(cb.0[r], xj[7], b7[r]);
         }
     }
     [
