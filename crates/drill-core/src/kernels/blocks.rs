@@ -1,7 +1,9 @@
 //! the block loop of the spectral step ([`crate::newmark::spectral`]): per step, for each
 //! `2 x 2` block `k` of `B`, `z_k = u_k + g_f,k f + g_t,k t_b` (the predictor with the last
 //! bit forces), `u_k = B_k z_k + c_0,k + c_1,k t` (the next predictor without this step's
-//! forces) and the first `R` observed forms `Σ_k rows_k · u_k`.
+//! forces) and the first `R` observed forms `Σ_k rows_k · u_k`. in the chunks before
+//! `split`, `u_k = B_k z_k`: the stepper has moved their drive `c_0 + c_1 t` into a steady
+//! part of the state (four loads less per eight blocks).
 //!
 //! two kernels: [`advance_portable`] (the scalar reference) and [`advance_avx2`] (AVX2 with
 //! FMA). the summation order is fixed by [`LANES`], whatever the instruction set.
@@ -55,7 +57,8 @@ pub struct BlockState {
     pub u: [[f64; LANES]; 2],
 }
 
-/// the block loop with `kernel`; returns the first `R` forms.
+/// the block loop with `kernel`, the drive `c_0 + c_1 t` from chunk `split` on; returns the
+/// first `R` forms.
 #[inline(always)]
 pub fn advance<const R: usize>(
     kernel: Kernel,
@@ -63,15 +66,16 @@ pub fn advance<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
+    split: usize,
 ) -> [f64; R] {
     match kernel {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA.
-        Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t) },
+        Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t, split) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Kernel::Avx512` is only ever chosen when the CPU has AVX-512 and FMA.
-        Kernel::Avx512 => unsafe { advance_avx512::<R>(coef, state, last, t) },
-        _ => advance_portable::<R>(coef, state, last, t),
+        Kernel::Avx512 => unsafe { advance_avx512::<R>(coef, state, last, t, split) },
+        _ => advance_portable::<R>(coef, state, last, t, split),
     }
 }
 
@@ -84,10 +88,12 @@ pub(crate) fn advance_portable<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
+    split: usize,
 ) -> [f64; R] {
     let [force, torque] = last;
     let mut acc = [[0.0f64; LANES]; R];
-    for (c, s) in coef.iter().zip(state.iter_mut()) {
+    for (g, (c, s)) in coef.iter().zip(state.iter_mut()).enumerate() {
+        let affine = g >= split;
         let mut z = [[0.0f64; LANES]; 2];
         for comp in 0..2 {
             for l in 0..LANES {
@@ -97,8 +103,12 @@ pub(crate) fn advance_portable<const R: usize>(
         let mut u = [[0.0f64; LANES]; 2];
         for comp in 0..2 {
             for l in 0..LANES {
-                u[comp][l] = (c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l])
-                    + (c.c0[comp][l] + c.c1[comp][l] * t);
+                let bz = c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l];
+                u[comp][l] = if affine {
+                    bz + (c.c0[comp][l] + c.c1[comp][l] * t)
+                } else {
+                    bz
+                };
             }
         }
         for (r, acc) in acc.iter_mut().enumerate() {
@@ -126,6 +136,7 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
+    split: usize,
 ) -> [f64; R] {
     use std::arch::x86_64::*;
     let f = _mm256_set1_pd(last[0]);
@@ -137,7 +148,8 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
             _mm256_loadu_pd($a.as_ptr().add($o))
         };
     }
-    for (c, s) in coef.iter().zip(state.iter_mut()) {
+    for (g, (c, s)) in coef.iter().zip(state.iter_mut()).enumerate() {
+        let affine = g >= split;
         for (h, o) in [(0usize, 0usize), (1, 4)] {
             let mut z = [_mm256_setzero_pd(); 2];
             for comp in 0..2 {
@@ -149,15 +161,23 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
             }
             let mut u = [_mm256_setzero_pd(); 2];
             for comp in 0..2 {
-                u[comp] = _mm256_fmadd_pd(
-                    ld!(c.b[2 * comp], o),
-                    z[0],
+                u[comp] = if affine {
                     _mm256_fmadd_pd(
-                        ld!(c.b[2 * comp + 1], o),
-                        z[1],
-                        _mm256_fmadd_pd(ld!(c.c1[comp], o), tt, ld!(c.c0[comp], o)),
-                    ),
-                );
+                        ld!(c.b[2 * comp], o),
+                        z[0],
+                        _mm256_fmadd_pd(
+                            ld!(c.b[2 * comp + 1], o),
+                            z[1],
+                            _mm256_fmadd_pd(ld!(c.c1[comp], o), tt, ld!(c.c0[comp], o)),
+                        ),
+                    )
+                } else {
+                    _mm256_fmadd_pd(
+                        ld!(c.b[2 * comp], o),
+                        z[0],
+                        _mm256_mul_pd(ld!(c.b[2 * comp + 1], o), z[1]),
+                    )
+                };
             }
             for (r, acc) in acc.iter_mut().enumerate() {
                 acc[h] = _mm256_fmadd_pd(
@@ -188,6 +208,7 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
+    split: usize,
 ) -> [f64; R] {
     use std::arch::x86_64::*;
     let f = _mm512_set1_pd(last[0]);
@@ -199,7 +220,8 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
             _mm512_loadu_pd($a.as_ptr())
         };
     }
-    for (c, s) in coef.iter().zip(state.iter_mut()) {
+    for (g, (c, s)) in coef.iter().zip(state.iter_mut()).enumerate() {
+        let affine = g >= split;
         let mut z = [_mm512_setzero_pd(); 2];
         for comp in 0..2 {
             z[comp] = _mm512_fmadd_pd(
@@ -210,15 +232,23 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
         }
         let mut u = [_mm512_setzero_pd(); 2];
         for comp in 0..2 {
-            u[comp] = _mm512_fmadd_pd(
-                ld!(c.b[2 * comp]),
-                z[0],
+            u[comp] = if affine {
                 _mm512_fmadd_pd(
-                    ld!(c.b[2 * comp + 1]),
-                    z[1],
-                    _mm512_fmadd_pd(ld!(c.c1[comp]), tt, ld!(c.c0[comp])),
-                ),
-            );
+                    ld!(c.b[2 * comp]),
+                    z[0],
+                    _mm512_fmadd_pd(
+                        ld!(c.b[2 * comp + 1]),
+                        z[1],
+                        _mm512_fmadd_pd(ld!(c.c1[comp]), tt, ld!(c.c0[comp])),
+                    ),
+                )
+            } else {
+                _mm512_fmadd_pd(
+                    ld!(c.b[2 * comp]),
+                    z[0],
+                    _mm512_mul_pd(ld!(c.b[2 * comp + 1]), z[1]),
+                )
+            };
         }
         for (r, acc) in acc.iter_mut().enumerate() {
             *acc = _mm512_fmadd_pd(
@@ -247,6 +277,14 @@ mod tests {
 
     #[test]
     fn vector_and_portable_block_loops_agree() {
+        // the drive in every chunk, in the second only, in none.
+        for split in [0, 1, 2] {
+            agree(split);
+        }
+    }
+
+    /// the kernels with the drive from chunk `split` on.
+    fn agree(split: usize) {
         // a deterministic pseudo-random fill of two chunks.
         let mut x = 0.123456789f64;
         let mut next = || {
@@ -274,15 +312,16 @@ mod tests {
         }
         let mut s2 = state.clone();
         let state_before = state.clone();
-        let a = advance_portable::<ROWS>(&coef, &mut state, [1.5e5, -2e3], 61.25);
+        let a = advance_portable::<ROWS>(&coef, &mut state, [1.5e5, -2e3], 61.25, split);
         if Kernel::Avx2.available() {
             // SAFETY: detected above.
-            let b = unsafe { advance_avx2::<ROWS>(&coef, &mut s2, [1.5e5, -2e3], 61.25) };
+            let b = unsafe { advance_avx2::<ROWS>(&coef, &mut s2, [1.5e5, -2e3], 61.25, split) };
             if Kernel::Avx512.available() {
                 // the AVX-512 loop: the bits of the AVX2 one.
                 let mut s3 = state_before.clone();
                 // SAFETY: detected above.
-                let c = unsafe { advance_avx512::<ROWS>(&coef, &mut s3, [1.5e5, -2e3], 61.25) };
+                let c =
+                    unsafe { advance_avx512::<ROWS>(&coef, &mut s3, [1.5e5, -2e3], 61.25, split) };
                 assert_eq!(b, c);
                 for (p, q) in s2.iter().zip(&s3) {
                     assert_eq!(p.u, q.u);

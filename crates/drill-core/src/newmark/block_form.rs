@@ -2,17 +2,21 @@
 //! `B` with one `2 x 2` block `[[a, b], [-b, a]]` per complex pair `λ = a ± i b` (columns
 //! `Re v`, `Im v`) and `diag(λ_1, λ_2)` per two real eigenvalues (faer `eigen`), checked.
 
-use faer::linalg::solvers::DenseSolveCore;
+use faer::linalg::solvers::{DenseSolveCore, PartialPivLu, Solve};
 use faer::Mat;
 
 use crate::error::{DrillError, Result};
 
-/// `T Q = Q B`: `Q` and `Q⁻¹` row-major `m × m`, the blocks of `B` as `[b11, b12, b21, b22]`.
+/// `T Q = Q B`: `Q` row-major `m × m` and `Q⁻¹`, the blocks of `B` as `[b11, b12, b21,
+/// b22]`.
 #[derive(Debug, Clone)]
 pub struct BlockForm {
     pub q: Vec<f64>,
-    pub qinv: Vec<f64>,
+    pub qinv: QInverse,
     pub blocks: Vec<[f64; 4]>,
+    /// the blocks of `qinv` in the order of `q` and `blocks` ([`BlockForm::reordered`];
+    /// empty: the same).
+    pub order: Vec<usize>,
 }
 
 /// `A U = U S` of a real square matrix: the eigenvalues' real and imaginary parts, and `U`
@@ -98,6 +102,166 @@ pub fn block_diagonalise(t: &[f64], m: usize) -> Result<BlockForm> {
     checked(tm.as_ref(), q, blocks)
 }
 
+/// how a [`BlockForm`] applies `Q⁻¹`.
+#[derive(Debug, Clone)]
+pub enum QInverse {
+    /// `Q⁻¹` itself, row-major (a form computed once per model, whose `Q⁻¹` the near form
+    /// also needs as a matrix).
+    Matrix(Vec<f64>),
+    /// the LU factors of `Q` (a realization's form: a few vectors only, so no inverse).
+    Lu(PartialPivLu<f64>),
+}
+
+impl BlockForm {
+    /// the same form with its blocks in `order` (block `s` of the new form is block
+    /// `order[s]` of this one).
+    pub fn reordered(self, order: &[usize]) -> Self {
+        let m = 2 * self.blocks.len();
+        let old = |s: usize| {
+            if self.order.is_empty() {
+                s
+            } else {
+                self.order[s]
+            }
+        };
+        let col = |j: usize| 2 * order[j / 2] + j % 2;
+        Self {
+            q: (0..m * m)
+                .map(|k| self.q[(k / m) * m + col(k % m)])
+                .collect(),
+            blocks: order.iter().map(|&b| self.blocks[b]).collect(),
+            order: order.iter().map(|&b| old(b)).collect(),
+            qinv: self.qinv,
+        }
+    }
+
+    /// `Q⁻¹ x` (for a matrix, each entry the sum over the row in order).
+    pub fn solve(&self, x: &[f64]) -> Vec<f64> {
+        let z = self.solve_unordered(x);
+        if self.order.is_empty() {
+            return z;
+        }
+        (0..z.len())
+            .map(|r| z[2 * self.order[r / 2] + r % 2])
+            .collect()
+    }
+
+    /// `Q⁻¹ x` in the order of `qinv`.
+    fn solve_unordered(&self, x: &[f64]) -> Vec<f64> {
+        match &self.qinv {
+            QInverse::Matrix(qinv) => {
+                let m = x.len();
+                (0..m)
+                    .map(|r| (0..m).map(|c| qinv[r * m + c] * x[c]).sum::<f64>())
+                    .collect()
+            }
+            QInverse::Lu(lu) => lu_solve(lu, x, false),
+        }
+    }
+
+    /// `Q⁻¹`, row-major.
+    pub fn inverse(&self) -> Vec<f64> {
+        let inv = self.inverse_unordered();
+        if self.order.is_empty() {
+            return inv;
+        }
+        let m = 2 * self.blocks.len();
+        (0..m * m)
+            .map(|k| inv[(2 * self.order[k / m / 2] + (k / m) % 2) * m + k % m])
+            .collect()
+    }
+
+    /// `Q⁻¹` in the order of `qinv`.
+    fn inverse_unordered(&self) -> Vec<f64> {
+        match &self.qinv {
+            QInverse::Matrix(qinv) => qinv.clone(),
+            QInverse::Lu(lu) => {
+                let inv = lu.inverse();
+                let m = inv.nrows();
+                (0..m * m).map(|k| inv[(k / m, k % m)]).collect()
+            }
+        }
+    }
+}
+
+/// `Q⁻¹ x` (or `Q⁻ᵀ x`) from the LU factors of `Q`.
+fn lu_solve(lu: &PartialPivLu<f64>, x: &[f64], transpose: bool) -> Vec<f64> {
+    let mut col = faer::Mat::<f64>::from_fn(x.len(), 1, |i, _| x[i]);
+    if transpose {
+        lu.solve_transpose_in_place(col.as_mut());
+    } else {
+        lu.solve_in_place(col.as_mut());
+    }
+    col.col_as_slice(0).to_vec()
+}
+
+/// `‖a‖_∞`, the largest row sum of `|a|`.
+fn norm_inf(a: &Mat<f64>) -> f64 {
+    let mut rows = vec![0.0f64; a.nrows()];
+    for j in 0..a.ncols() {
+        for (r, x) in rows.iter_mut().zip(a.col_as_slice(j)) {
+            *r += x.abs();
+        }
+    }
+    rows.into_iter().fold(0.0, f64::max)
+}
+
+/// an estimate of `‖Q⁻¹‖_∞ = ‖Q⁻ᵀ‖_1` from the LU factors of `Q`: Hager's power method
+/// for the 1-norm with Higham's extra vector (LAPACK `xLACN2`, Higham 1988, Algorithm 4.1),
+/// a few solves. it is a lower bound, in practice within a factor of about 3 and most often
+/// exact.
+fn inverse_norm_inf_estimate(lu: &PartialPivLu<f64>, m: usize) -> f64 {
+    let l1 = |v: &[f64]| v.iter().map(|x| x.abs()).sum::<f64>();
+    // A = Q⁻ᵀ: A x by a transposed solve, Aᵀ x by a solve.
+    let mut x = vec![1.0 / m as f64; m];
+    let mut y = lu_solve(lu, &x, true);
+    let mut estimate = l1(&y);
+    let mut last = usize::MAX;
+    for _ in 0..5 {
+        let sign: Vec<f64> = y
+            .iter()
+            .map(|v| if *v >= 0.0 { 1.0 } else { -1.0 })
+            .collect();
+        let z = lu_solve(lu, &sign, false);
+        let (j, zj) = z
+            .iter()
+            .enumerate()
+            .fold((0, f64::NEG_INFINITY), |b, (i, v)| {
+                if v.abs() > b.1 {
+                    (i, v.abs())
+                } else {
+                    b
+                }
+            });
+        let zx: f64 = z.iter().zip(&x).map(|(a, b)| a * b).sum();
+        if zj.is_nan() || zj <= zx || j == last {
+            break;
+        }
+        last = j;
+        x = vec![0.0; m];
+        x[j] = 1.0;
+        y = lu_solve(lu, &x, true);
+        let next = l1(&y);
+        if next.is_nan() || next <= estimate {
+            estimate = estimate.max(next);
+            break;
+        }
+        estimate = next;
+    }
+    let alt: Vec<f64> = (0..m)
+        .map(|i| {
+            let s = if i % 2 == 0 { 1.0 } else { -1.0 };
+            s * (1.0 + i as f64 / (m.max(2) - 1) as f64)
+        })
+        .collect();
+    let extra = 2.0 * l1(&lu_solve(lu, &alt, true)) / (3.0 * m as f64);
+    if estimate.is_nan() || extra.is_nan() {
+        f64::NAN
+    } else {
+        estimate.max(extra)
+    }
+}
+
 /// `T Q = Q B` checked: `Q⁻¹ Q = I` and `Q⁻¹ T Q = B` to 1e-10 (the latter relative to the
 /// scale of `T`, bounded by `‖Q⁻¹‖_∞ max |T Q - Q B|`) and `cond(Q) ≤ 1e7`; the form with
 /// `Q⁻¹`, or an error.
@@ -108,11 +272,76 @@ pub(crate) fn checked(
 ) -> Result<BlockForm> {
     let m = tm.nrows();
     let qinv = q.partial_piv_lu().inverse();
-    // check: Q⁻¹ Q = I and Q⁻¹ T Q = B, relative to the scales of T and of the basis.
+    // check: Q⁻¹ Q = I.
     let qq = &qinv * &q;
+    let mut err_id: f64 = 0.0;
+    for j in 0..m {
+        for (i, x) in qq.col_as_slice(j).iter().enumerate() {
+            let id = if i == j { 1.0 } else { 0.0 };
+            err_id = err_id.max((x - id).abs());
+        }
+    }
+    let finite = (0..m).all(|j| qinv.col_as_slice(j).iter().all(|x| x.is_finite()));
+    let inv_norm = if finite { norm_inf(&qinv) } else { f64::NAN };
+    accept(tm, &q, &blocks, inv_norm, err_id, "|Q⁻¹Q - I|")?;
+    Ok(BlockForm {
+        q: row_major(&q),
+        qinv: QInverse::Matrix(row_major(&qinv)),
+        blocks,
+        order: Vec::new(),
+    })
+}
+
+/// [`checked`] without `Q⁻¹` (a realization's form, of which only a few vectors are
+/// solved): `‖Q⁻¹‖_∞` estimated from the LU factors of `Q` ([`inverse_norm_inf_estimate`]),
+/// and `Q⁻¹ Q = I` checked on a probe vector (`|Q⁻¹ (Q x) - x|_∞ ≤ 1e-10 |x|_∞`), the
+/// operation the step uses. an LU factorisation instead of an inverse and a product: about
+/// 0.25 instead of 0.85 ms at `m = 182`.
+pub(crate) fn checked_lu(
+    tm: faer::MatRef<'_, f64>,
+    q: Mat<f64>,
+    blocks: Vec<[f64; 4]>,
+) -> Result<BlockForm> {
+    let m = tm.nrows();
+    let lu = q.partial_piv_lu();
+    let probe: Vec<f64> = (0..m)
+        .map(|i| ((i as f64 * 0.618_033_988_749_895).fract() - 0.5) * 2.0)
+        .collect();
+    let qx: Vec<f64> = (0..m)
+        .map(|i| (0..m).map(|j| q[(i, j)] * probe[j]).sum())
+        .collect();
+    let back = lu_solve(&lu, &qx, false);
+    let scale = probe.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+    let err_id = back
+        .iter()
+        .zip(&probe)
+        .fold(0.0f64, |a, (x, p)| a.max((x - p).abs()))
+        / scale;
+    let inv_norm = inverse_norm_inf_estimate(&lu, m);
+    accept(tm, &q, &blocks, inv_norm, err_id, "|Q⁻¹Qx - x|")?;
+    Ok(BlockForm {
+        q: row_major(&q),
+        qinv: QInverse::Lu(lu),
+        blocks,
+        order: Vec::new(),
+    })
+}
+
+/// the acceptance of a form `T Q = Q B` with `‖Q⁻¹‖_∞ = inv_norm` and the error `err_id` of
+/// its inverse (named `what`): `Q⁻¹ T Q = B` to 1e-10 relative to the scale of `T` (bounded
+/// by `‖Q⁻¹‖_∞ max |T Q - Q B|`), `err_id ≤ 1e-10`, `1 ≤ cond(Q) ≤ 1e7`, finite.
+fn accept(
+    tm: faer::MatRef<'_, f64>,
+    q: &Mat<f64>,
+    blocks: &[[f64; 4]],
+    inv_norm: f64,
+    err_id: f64,
+    what: &str,
+) -> Result<()> {
+    let m = tm.nrows();
     // |Q⁻¹ T Q - B| = |Q⁻¹ (T Q - Q B)| <= ‖Q⁻¹‖_∞ max |T Q - Q B| (one product instead of
     // two; `Q B` by blocks).
-    let mut res = tm * &q;
+    let mut res = tm * q;
     for j in 0..m {
         let (bj, c) = (j / 2, j % 2);
         let (b0, b1) = (blocks[bj][c], blocks[bj][2 + c]);
@@ -125,36 +354,16 @@ pub(crate) fn checked(
     let tscale = (0..m)
         .flat_map(|j| tm.col(j).iter().copied())
         .fold(0.0f64, |a, x| a.max(x.abs()));
-    let mut err_id: f64 = 0.0;
-    let mut residual: f64 = 0.0;
-    for j in 0..m {
-        let (qqj, rj) = (qq.col_as_slice(j), res.col_as_slice(j));
-        for i in 0..m {
-            let id = if i == j { 1.0 } else { 0.0 };
-            err_id = err_id.max((qqj[i] - id).abs());
-            residual = residual.max(rj[i].abs());
-        }
-    }
-    let norm_inf = |a: &Mat<f64>| {
-        let mut rows = vec![0.0f64; m];
-        for j in 0..m {
-            for (r, x) in rows.iter_mut().zip(a.col_as_slice(j)) {
-                *r += x.abs();
-            }
-        }
-        rows.into_iter().fold(0.0, f64::max)
-    };
+    let residual = (0..m)
+        .flat_map(|j| res.col_as_slice(j).iter().copied())
+        .fold(0.0f64, |a, x| a.max(x.abs()));
     // round-off in `z` reaches `x` amplified by cond(Q): the drill-string models have
     // cond(Q) ≈ 5e2-1e4 (errors 1e-15-1e-11); a nearly defective map has a huge one.
-    let inv_norm = norm_inf(&qinv);
-    let cond = norm_inf(&q) * inv_norm;
+    let cond = norm_inf(q) * inv_norm;
     let err_b = inv_norm * residual;
     // (a zero or non-finite basis gives cond = 0 or NaN: refused too; any inverse has
     // cond >= 1.)
-    let finite = (0..m).all(|j| {
-        q.col_as_slice(j).iter().all(|x| x.is_finite())
-            && qinv.col_as_slice(j).iter().all(|x| x.is_finite())
-    });
+    let finite = (0..m).all(|j| q.col_as_slice(j).iter().all(|x| x.is_finite()));
     if !(finite
         && err_id <= 1e-10
         && err_b <= 1e-10 * tscale.max(1.0)
@@ -162,23 +371,22 @@ pub(crate) fn checked(
     {
         return Err(DrillError::Numerical(format!(
             "the step map is not safely diagonalisable (cond(Q) = {cond:e}, \
-             |Q⁻¹Q - I| = {err_id:e}, |Q⁻¹TQ - B| = {err_b:e})"
+             {what} = {err_id:e}, |Q⁻¹TQ - B| = {err_b:e})"
         )));
     }
-    let to_vec = |a: &Mat<f64>| {
-        let mut v = vec![0.0; m * m];
-        for j in 0..m {
-            for (i, x) in a.col_as_slice(j).iter().enumerate() {
-                v[i * m + j] = *x;
-            }
+    Ok(())
+}
+
+/// a column-major matrix as a row-major vector.
+fn row_major(a: &Mat<f64>) -> Vec<f64> {
+    let m = a.nrows();
+    let mut v = vec![0.0; m * a.ncols()];
+    for j in 0..a.ncols() {
+        for (i, x) in a.col_as_slice(j).iter().enumerate() {
+            v[i * a.ncols() + j] = *x;
         }
-        v
-    };
-    Ok(BlockForm {
-        q: to_vec(&q),
-        qinv: to_vec(&qinv),
-        blocks,
-    })
+    }
+    v
 }
 
 #[cfg(test)]
@@ -206,7 +414,9 @@ mod tests {
         let dm = Mat::<f64>::from_fn(4, 4, |i, j| d[i][j]);
         let tm = &pm * &dm * pm.partial_piv_lu().inverse();
         let t: Vec<f64> = (0..16).map(|k| tm[(k / 4, k % 4)]).collect();
-        let BlockForm { q, qinv, blocks } = block_diagonalise(&t, 4).unwrap();
+        let form = block_diagonalise(&t, 4).unwrap();
+        let qinv = form.inverse();
+        let BlockForm { q, blocks, .. } = form;
         // Q⁻¹ T Q is the block matrix (checked inside); here: the eigenvalues it found.
         let pair = blocks.iter().find(|b| b[1] != 0.0).unwrap();
         assert!((pair[0] - c).abs() < 1e-12 && (pair[1].abs() - s).abs() < 1e-12);
@@ -234,5 +444,127 @@ mod tests {
         let t = [-3.0, 1e-3, -4e3, 1.0];
         let r = block_diagonalise(&t, 2);
         assert!(r.is_err(), "{:?}", r.map(|f| f.blocks));
+    }
+
+    /// a seeded well-conditioned `m × m` matrix, `I + 0.3 N` with `N` in `[-1/2, 1/2] / m`.
+    fn fill(m: usize, seed: u64) -> Mat<f64> {
+        let mut x = seed as f64 * 0.137 + 0.1;
+        Mat::<f64>::from_fn(m, m, |i, j| {
+            x = (x * 997.0 + 0.123).fract();
+            (if i == j { 1.0 } else { 0.0 }) + 0.3 * (x - 0.5) / m as f64 * (1 + (i + j) % 5) as f64
+        })
+    }
+
+    #[test]
+    fn a_reordered_form_solves_and_inverts_in_its_new_order() {
+        // T = Q B Q⁻¹ with three blocks; reordered twice (the orders compose).
+        let m = 6;
+        let q = fill(m, 7);
+        let blocks: Vec<[f64; 4]> = vec![
+            [0.9, 0.2, -0.2, 0.9],
+            [1.0, 0.0, 0.0, 0.5],
+            [0.7, -0.4, 0.4, 0.7],
+        ];
+        let b = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i / 2 == j / 2 {
+                blocks[i / 2][2 * (i % 2) + j % 2]
+            } else {
+                0.0
+            }
+        });
+        let t = &q * &b * q.partial_piv_lu().inverse();
+        for lu in [false, true] {
+            let form = if lu {
+                checked_lu(t.as_ref(), q.clone(), blocks.clone()).unwrap()
+            } else {
+                checked(t.as_ref(), q.clone(), blocks.clone()).unwrap()
+            };
+            let once = form.clone().reordered(&[2, 0, 1]);
+            assert_eq!(once.blocks, vec![blocks[2], blocks[0], blocks[1]]);
+            // back to blocks 0, 1, 2 of the original.
+            let form = once.reordered(&[1, 2, 0]);
+            assert_eq!(form.blocks, blocks);
+            let x: Vec<f64> = (0..m).map(|i| (0.3 * i as f64).cos()).collect();
+            for f in [&form, &form.clone().reordered(&[2, 0, 1])] {
+                let z = f.solve(&x);
+                let inv = f.inverse();
+                for (i, xi) in x.iter().enumerate() {
+                    let back: f64 = (0..m).map(|j| f.q[i * m + j] * z[j]).sum();
+                    assert!((back - xi).abs() < 1e-13, "Q Q⁻¹ x: {back} vs {xi}");
+                    for j in 0..m {
+                        let id: f64 = (0..m).map(|k| f.q[i * m + k] * inv[k * m + j]).sum();
+                        let e = if i == j { 1.0 } else { 0.0 };
+                        assert!((id - e).abs() < 1e-13, "Q Q⁻¹ ({i}, {j}) = {id}");
+                    }
+                }
+            }
+            for i in 0..m {
+                for j in 0..m {
+                    assert_eq!(form.q[i * m + j], q[(i, j)]);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_inverse_norm_estimate_is_a_close_lower_bound() {
+        // against ‖Q⁻¹‖_∞ of the explicit inverse: never above it, within Higham's factor.
+        for (m, seed) in [(4, 1), (12, 2), (40, 3), (182, 4)] {
+            let mut q = fill(m, seed);
+            // rows of very different sizes: the norm is decided by a few entries.
+            for j in 0..m {
+                q[(m / 2, j)] *= 1e-3;
+            }
+            let exact = norm_inf(&q.partial_piv_lu().inverse());
+            let estimate = inverse_norm_inf_estimate(&q.partial_piv_lu(), m);
+            assert!(
+                estimate <= exact * (1.0 + 1e-12),
+                "{m}: {estimate} > {exact}"
+            );
+            assert!(estimate >= exact / 3.0, "{m}: {estimate} << {exact}");
+        }
+    }
+
+    #[test]
+    fn the_lu_check_accepts_a_form_and_refuses_an_ill_conditioned_basis() {
+        // T = Q B Q⁻¹ for a block diagonal B: accepted, and its solves are those of Q.
+        let m = 12;
+        let q = fill(m, 5);
+        let blocks: Vec<[f64; 4]> = (0..m / 2)
+            .map(|k| {
+                let th = 0.1 + 0.2 * k as f64;
+                [
+                    0.95 * th.cos(),
+                    0.95 * th.sin(),
+                    -0.95 * th.sin(),
+                    0.95 * th.cos(),
+                ]
+            })
+            .collect();
+        let b = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i / 2 == j / 2 {
+                blocks[i / 2][2 * (i % 2) + j % 2]
+            } else {
+                0.0
+            }
+        });
+        let t = &q * &b * q.partial_piv_lu().inverse();
+        let form = checked_lu(t.as_ref(), q.clone(), blocks.clone()).unwrap();
+        let x: Vec<f64> = (0..m).map(|i| (i as f64).sin()).collect();
+        let z = form.solve(&x);
+        for (i, xi) in x.iter().enumerate() {
+            let back: f64 = (0..m).map(|j| q[(i, j)] * z[j]).sum();
+            assert!((back - xi).abs() < 1e-13, "{back} vs {xi}");
+        }
+        // two columns of Q nearly equal: cond(Q) about 1e9, refused.
+        let mut bad = q.clone();
+        for i in 0..m {
+            bad[(i, 1)] = bad[(i, 0)] * (1.0 + 1e-9 * i as f64);
+        }
+        let cond = norm_inf(&bad) * inverse_norm_inf_estimate(&bad.partial_piv_lu(), m);
+        assert!(cond > 1e8, "{cond:e}");
+        let tb = &bad * &b * bad.partial_piv_lu().inverse();
+        let e = checked_lu(tb.as_ref(), bad, blocks).unwrap_err();
+        assert!(e.to_string().contains("cond(Q)"), "{e}");
     }
 }

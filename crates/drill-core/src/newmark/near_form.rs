@@ -14,11 +14,11 @@
 //!    `C_i P_ij - P_ij C_j = -F_ij - (F P)_ij + P_ij Δ_j` (`i ≠ j`),
 //!    `D_j = C_j + Δ_j`, `Δ_j = F_jj + (F P)_jj`: one product `F P` per iteration and a
 //!    `2 × 2` Sylvester equation per pair of blocks. it converges linearly (at 30 + 60 modes
-//!    and the presets' dispersions, `|P| ≈ 5e-3` and about 11 iterations to a change of
-//!    1e-15: a factor of about 100 every two).
+//!    and the presets' dispersions, `|P| ≈ 5e-3` and about 9 iterations to a change of
+//!    [`STOP`]: a factor of about 1000 every two).
 //!
-//! then `Q = Q₀ S V (I + P)` and `B = diag(D_j)`, checked as a dense form is (`Q⁻¹ Q = I`,
-//! `Q⁻¹ T Q = B`). a map too far from the reference (large clusters, no convergence) is an
+//! then `Q = Q₀ S V (I + P)` and `B = diag(D_j)`, checked as a dense form is (`Q⁻¹ Q = I` on
+//! a probe, `Q⁻¹ T Q = B`; [`checked_lu`]: the LU factors of `Q`, no inverse). a map too far from the reference (large clusters, no convergence) is an
 //! error: the caller then takes [`block_diagonalise`] of the map itself.
 
 // the blocks are indexed by position in several arrays at once: explicit indices read best.
@@ -27,16 +27,20 @@
 use faer::linalg::matmul::matmul;
 use faer::{Accum, Mat, Par};
 
-use super::block_form::{block_diagonalise, checked, BlockForm};
+use super::block_form::{block_diagonalise, checked_lu, BlockForm};
 use crate::error::{DrillError, Result};
 
 /// blocks coupled more than this (`max |W_ij| / gap_ij`) are put in block form together.
 pub const CLUSTER_COUPLING: f64 = 0.01;
 /// the largest cluster, in blocks.
 pub const CLUSTER_MAX: usize = 16;
-/// the iterations of the fixed point and its stop: the largest change of `P`.
+/// the iterations of the fixed point and its stop: the largest change of `P`. the next
+/// change is 10 to 100 times smaller, so `P` is then within about 1e-14 of the fixed
+/// point and `Q⁻¹ T Q` within about that of `B` (relative): below the round-off that the
+/// spectral step already has in `x` (`cond(Q) ε`, 1e-13 to 1e-12 here). at 30 + 60 modes 9
+/// iterations instead of the 11 to a change of 1e-15.
 pub const ITERATIONS: usize = 40;
-pub const STOP: f64 = 1e-15;
+pub const STOP: f64 = 1e-13;
 /// the largest `|P_ij|` accepted (`I + P` well conditioned).
 const P_MAX: f64 = 0.5;
 
@@ -46,13 +50,16 @@ pub struct MapForm {
     /// `T`, row-major `m × m`.
     pub t: Vec<f64>,
     pub form: BlockForm,
+    /// `Q₀⁻¹`, row-major.
+    pub qinv: Vec<f64>,
 }
 
 impl MapForm {
     /// `t` (row-major `m × m`) with its block form ([`block_diagonalise`]).
     pub fn new(t: Vec<f64>, m: usize) -> Result<Self> {
         let form = block_diagonalise(&t, m)?;
-        Ok(Self { t, form })
+        let qinv = form.inverse();
+        Ok(Self { t, form, qinv })
     }
 }
 
@@ -330,7 +337,7 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
     let nb = m / 2;
     let tm = MatRef::from_row_major_slice(t, m, m);
     let q0 = MatRef::from_row_major_slice(&near.form.q, m, m);
-    let q0inv = MatRef::from_row_major_slice(&near.form.qinv, m, m);
+    let q0inv = MatRef::from_row_major_slice(&near.qinv, m, m);
     // W = Q₀⁻¹ T Q₀ and the basis Q₀, column-major from here on.
     let mut tq = vec![0.0; m * m];
     let mut w = vec![0.0; m * m];
@@ -420,7 +427,7 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
         let k = idx.len();
         let sub: Vec<f64> = (0..k * k).map(|p| w[idx[p % k] * m + idx[p / k]]).collect();
         let f = block_diagonalise(&sub, k)?;
-        left(&mut w, m, &idx, &f.qinv);
+        left(&mut w, m, &idx, &f.inverse());
         right(&mut w, m, &idx, &f.q);
         right(&mut basis, m, &idx, &f.q);
         for (slot, b) in cluster.iter().zip(&f.blocks) {
@@ -533,7 +540,7 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
         1.0,
         Par::Seq,
     );
-    checked(tm, q, blocks)
+    checked_lu(tm, q, blocks)
 }
 
 #[cfg(test)]

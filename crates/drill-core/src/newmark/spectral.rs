@@ -44,6 +44,77 @@ fn zdot(r: &ZVec, z: &ZVec) -> f64 {
     comp(0) + comp(1)
 }
 
+/// the steady part `α + β t_n` of the predictors `u_n = B_k z_{n-1} + c_0 + c_1 t_n` of
+/// each block: `(I - B_k) β = c_1`, `(I - B_k) α = c_0 - Δt B_k β`. then `ζ_n = u_n - α - β
+/// t_n` follows `ζ_n = B_k (ζ_{n-1} + g_f f + g_t t_b)`, without the drive: the block loop
+/// reads four vectors less per eight blocks (about 8 of 57 ns per step at 30 + 60 modes).
+/// the forms and the norm on `u` get `r·α + r·β t` in their constants and slopes.
+struct Steady {
+    alpha: ZVec,
+    beta: ZVec,
+}
+
+impl Steady {
+    /// a block with an eigenvalue within this of 1 (a rigid motion) keeps its drive in the
+    /// block loop (`α = β = 0`).
+    const NEAR_ONE: f64 = 1e-6;
+
+    /// `I - B_k` and its determinant, `|1 - λ|²` (a pair) or `(1 - λ_1)(1 - λ_2)`.
+    fn shifted(b: &[f64; 4]) -> ([f64; 4], f64) {
+        let a = [1.0 - b[0], -b[1], -b[2], 1.0 - b[3]];
+        (a, a[0] * a[3] - a[1] * a[2])
+    }
+
+    fn near_one(b: &[f64; 4]) -> bool {
+        let det = Self::shifted(b).1;
+        det.is_nan() || det.abs() <= Self::NEAR_ONE * Self::NEAR_ONE
+    }
+
+    fn of(blocks: &[[f64; 4]], c0: &ZVec, c1: &ZVec, dt: f64, nb: usize) -> Self {
+        let mut alpha = vec![[0.0; 2]; nb];
+        let mut beta = vec![[0.0; 2]; nb];
+        for (k, b) in blocks.iter().enumerate() {
+            if Self::near_one(b) {
+                continue;
+            }
+            let ([a00, a01, a10, a11], det) = Self::shifted(b);
+            let solve = |r: [f64; 2]| {
+                [
+                    (a11 * r[0] - a01 * r[1]) / det,
+                    (a00 * r[1] - a10 * r[0]) / det,
+                ]
+            };
+            let bk = solve(c1[k]);
+            let bb = [b[0] * bk[0] + b[1] * bk[1], b[2] * bk[0] + b[3] * bk[1]];
+            alpha[k] = solve([c0[k][0] - dt * bb[0], c0[k][1] - dt * bb[1]]);
+            beta[k] = bk;
+        }
+        Self { alpha, beta }
+    }
+}
+
+/// a vector by blocks in the memory order of `BlockState::z` (per chunk of [`LANES`]
+/// blocks, their first then their second components), as the norm's rows take it.
+fn flat_z(z: &ZVec) -> Vec<f64> {
+    let mut out = vec![0.0; 2 * z.len()];
+    for (k, zk) in z.iter().enumerate() {
+        let (ch, l) = (k / LANES, k % LANES);
+        for comp in 0..2 {
+            out[ch * 2 * LANES + comp * LANES + l] = zk[comp];
+        }
+    }
+    out
+}
+
+/// `z` by blocks, `nb` of them (zero past `x`).
+fn to_z(x: &[f64], nb: usize) -> ZVec {
+    let mut z = vec![[0.0; 2]; nb];
+    for (r, v) in x.iter().enumerate() {
+        z[r / 2][r % 2] = *v;
+    }
+    z
+}
+
 /// the change of basis `x = Q z`.
 struct Basis {
     form: BlockForm,
@@ -57,12 +128,7 @@ impl Basis {
     /// `Q⁻¹ x`.
     #[inline(always)]
     fn vector(&self, x: &[f64]) -> ZVec {
-        let (m, qinv) = (self.m, &self.form.qinv);
-        let mut z = vec![[0.0; 2]; self.nb];
-        for r in 0..m {
-            z[r / 2][r % 2] = (0..m).map(|c| qinv[r * m + c] * x[c]).sum::<f64>();
-        }
-        z
+        to_z(&self.form.solve(x), self.nb)
     }
 
     /// `r Q`: the row `r` on `x` as a row on `z`.
@@ -95,7 +161,12 @@ struct Shared {
     norm: NormMap,
     n: usize,
     dt: f64,
-    qinv: Vec<f64>,
+    /// `Q` and `Q⁻¹` (to start from another state).
+    form: BlockForm,
+    /// the chunks from which the block loop adds the drive `c_0 + c_1 t` (before: in
+    /// [`Steady`], `α` here; the state is `ζ = u - α - β t`).
+    split: usize,
+    alpha: ZVec,
     nb: usize,
     rows_z: [ZVec; ROWS],
 }
@@ -269,7 +340,19 @@ impl SpectralStepper {
             _ => block_diagonalise(&t, m)?,
         };
         let nb = form.blocks.len().div_ceil(LANES) * LANES;
-        let mut basis = Basis { form, m, nb };
+        // the blocks with an eigenvalue near 1 keep their drive in the block loop: last,
+        // in the chunks from `split` on.
+        let (keep, drive): (Vec<usize>, Vec<usize>) =
+            (0..form.blocks.len()).partition(|&k| !Steady::near_one(&form.blocks[k]));
+        let (form, split) = if drive.is_empty() {
+            (form, nb / LANES)
+        } else {
+            (
+                form.reordered(&[keep.clone(), drive].concat()),
+                keep.len() / LANES,
+            )
+        };
+        let basis = Basis { form, m, nb };
 
         // the forms, as rows on x: the bit velocities y_lin = P ṽ + Δt/2 P a_lin, then the
         // displacements ℓ q_{n+1} = ℓ q̃ + Δt²/4 ℓ (a_lin + G f); ℓ A as a row on x.
@@ -316,6 +399,16 @@ impl SpectralStepper {
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
+        let steady = Steady::of(&basis.form.blocks, &c0, &c1, dt, nb);
+        // the forms on u_n = ζ_n + α + β t_n, read at t_{n+1}: + r·α - Δt r·β + r·β t.
+        for k in 0..ROWS {
+            let (ra, rb) = (
+                zdot(&rows_z[k], &steady.alpha),
+                zdot(&rows_z[k], &steady.beta),
+            );
+            constant[k] += ra - dt * rb;
+            slope[k] += rb;
+        }
         // the displacement norm's coordinates y = Lᵀ q - Ω t w of q_{n+1} as a map of z:
         // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w.
         let recon0: Vec<f64> = af.iter().map(|x| qdt * x).collect();
@@ -327,7 +420,7 @@ impl SpectralStepper {
                 "the spectral step needs the norm frame of a reduced model".into(),
             )
         })?;
-        let norm = {
+        let mut norm = {
             let up = |i: usize, v: &dyn Fn(usize) -> f64| -> f64 {
                 (i..n).map(|k| frame.upper[i * n + k] * v(k)).sum()
             };
@@ -365,6 +458,17 @@ impl SpectralStepper {
                 rest: frame.rest,
             }
         };
+        {
+            // the staged z_{n-1} = z' + α + β t_{n-1}, read at t_n: the same shift.
+            let mut ga = vec![0.0; n];
+            let mut gb = vec![0.0; n];
+            norm.rows.dots(&flat_z(&steady.alpha), &mut ga);
+            norm.rows.dots(&flat_z(&steady.beta), &mut gb);
+            for i in 0..n {
+                norm.constant[i] += ga[i] - dt * gb[i];
+                norm.slope[i] += gb[i];
+            }
+        }
 
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
@@ -377,9 +481,14 @@ impl SpectralStepper {
             for (i, b) in bk.iter().enumerate() {
                 c.b[i][l] = *b;
             }
+            // the drive of the blocks without a steady part only.
+            let driven = blocks.get(k).is_some_and(Steady::near_one);
             for comp in 0..2 {
-                c.c0[comp][l] = c0[k][comp];
-                c.c1[comp][l] = c1[k][comp];
+                (c.c0[comp][l], c.c1[comp][l]) = if driven {
+                    (c0[k][comp], c1[k][comp])
+                } else {
+                    (0.0, 0.0)
+                };
                 c.gf[comp][l] = input[0][k][comp];
                 c.gt[comp][l] = input[1][k][comp];
                 for (row, rz) in c.rows.iter_mut().zip(&rows_z) {
@@ -388,11 +497,13 @@ impl SpectralStepper {
             }
         }
         let shared = Shared {
+            split,
+            alpha: steady.alpha,
             coef,
             norm,
             n,
             dt,
-            qinv: std::mem::take(&mut basis.form.qinv),
+            form: basis.form,
             nb,
             rows_z,
         };
@@ -428,9 +539,11 @@ impl SpectralStepper {
                 }
             })
             .collect();
-        let mut z = vec![[0.0; 2]; sh.nb];
-        for r in 0..m {
-            z[r / 2][r % 2] = (0..m).map(|c| sh.qinv[r * m + c] * x1[c]).sum::<f64>();
+        let mut z = to_z(&sh.form.solve(&x1), sh.nb);
+        // ζ_0 = u_0 - α - β t_0, t_0 = 0.
+        for (zk, ak) in z.iter_mut().zip(&sh.alpha) {
+            zk[0] -= ak[0];
+            zk[1] -= ak[1];
         }
         let value: [f64; ROWS] = std::array::from_fn(|k| zdot(&sh.rows_z[k], &z));
         // u holds the first predictor (no bit force is pending: `last` = 0).
@@ -543,7 +656,8 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
         for (l, s) in self.lanes.iter_mut().enumerate() {
             if (live >> l) & 1 != 0 {
                 let last = [self.last[0].lane(l), self.last[1].lane(l)];
-                let acc = blocks::advance::<F>(self.kernel, &s.shared.coef, &mut s.state, last, t);
+                let (coef, split) = (&s.shared.coef, s.shared.split);
+                let acc = blocks::advance::<F>(self.kernel, coef, &mut s.state, last, t, split);
                 for (a, x) in self.acc_lanes.iter_mut().zip(acc) {
                     a[l] = x;
                 }
