@@ -446,6 +446,19 @@ mod tests {
         assert!(r.is_err(), "{:?}", r.map(|f| f.blocks));
     }
 
+    /// `T = Q B Q⁻¹` for the block diagonal `B` of `blocks`.
+    fn similar(q: &Mat<f64>, blocks: &[[f64; 4]]) -> Mat<f64> {
+        let m = q.nrows();
+        let b = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i / 2 == j / 2 {
+                blocks[i / 2][2 * (i % 2) + j % 2]
+            } else {
+                0.0
+            }
+        });
+        q * &b * q.partial_piv_lu().inverse()
+    }
+
     /// a seeded well-conditioned `m × m` matrix, `I + 0.3 N` with `N` in `[-1/2, 1/2] / m`.
     fn fill(m: usize, seed: u64) -> Mat<f64> {
         let mut x = seed as f64 * 0.137 + 0.1;
@@ -465,14 +478,7 @@ mod tests {
             [1.0, 0.0, 0.0, 0.5],
             [0.7, -0.4, 0.4, 0.7],
         ];
-        let b = Mat::<f64>::from_fn(m, m, |i, j| {
-            if i / 2 == j / 2 {
-                blocks[i / 2][2 * (i % 2) + j % 2]
-            } else {
-                0.0
-            }
-        });
-        let t = &q * &b * q.partial_piv_lu().inverse();
+        let t = similar(&q, &blocks);
         for lu in [false, true] {
             let form = if lu {
                 checked_lu(t.as_ref(), q.clone(), blocks.clone()).unwrap()
@@ -541,14 +547,7 @@ mod tests {
                 ]
             })
             .collect();
-        let b = Mat::<f64>::from_fn(m, m, |i, j| {
-            if i / 2 == j / 2 {
-                blocks[i / 2][2 * (i % 2) + j % 2]
-            } else {
-                0.0
-            }
-        });
-        let t = &q * &b * q.partial_piv_lu().inverse();
+        let t = similar(&q, &blocks);
         let form = checked_lu(t.as_ref(), q.clone(), blocks.clone()).unwrap();
         let x: Vec<f64> = (0..m).map(|i| (i as f64).sin()).collect();
         let z = form.solve(&x);
@@ -563,7 +562,7 @@ mod tests {
         }
         let cond = norm_inf(&bad) * inverse_norm_inf_estimate(&bad.partial_piv_lu(), m);
         assert!(cond > 1e8, "{cond:e}");
-        let tb = &bad * &b * bad.partial_piv_lu().inverse();
+        let tb = similar(&bad, &blocks);
         let e = checked_lu(tb.as_ref(), bad, blocks).unwrap_err();
         assert!(e.to_string().contains("cond(Q)"), "{e}");
     }
