@@ -163,8 +163,9 @@ struct Shared {
     dt: f64,
     /// `Q` and `Q⁻¹` (to start from another state).
     form: BlockForm,
-    /// the chunks from which the block loop adds the drive `c_0 + c_1 t` (before: in
-    /// [`Steady`], `α` here; the state is `ζ = u - α - β t`).
+    /// the first chunk in which the block loop adds the drive `c_0 + c_1 t`. the blocks of
+    /// the chunks before it have a [`Steady`] part instead: their state is `ζ = u - α - β t`,
+    /// with `α` here (to start from another state).
     split: usize,
     alpha: ZVec,
     nb: usize,
