@@ -143,11 +143,7 @@ impl Basis {
                 *a += rk * qkc;
             }
         }
-        let mut out = vec![[0.0; 2]; self.nb];
-        for (c, a) in acc.into_iter().enumerate() {
-            out[c / 2][c % 2] = a;
-        }
-        out
+        to_z(&acc, self.nb)
     }
 }
 
