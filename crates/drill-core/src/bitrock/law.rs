@@ -139,13 +139,15 @@ impl BitRock {
         let s = ((n1 * n2) * inv_d).sqrt();
         // ds, zero where s = 0 (there 1/s is infinite and the lane is replaced).
         let half_inv_s = c(0.5) / s;
-        let ds_k = |k: usize| {
+        // (a loop, not a closure: a closure that is not inlined is compiled for the baseline
+        // instruction set, not the kernel's, and called.)
+        let mut ds = [zero; 2];
+        for k in 0..2 {
             // d(n/d) = (dn - (n/d) dd) / d
             let da1 = (dn1[k] - a1 * dd1[k]) * inv_d1;
             let da2 = (dn2[k] - a2 * dd2[k]) * inv_d2;
-            s.if_gt(zero, (da1 * a2 + a1 * da2) * half_inv_s, zero)
-        };
-        let ds = [ds_k(0), ds_k(1)];
+            ds[k] = s.if_gt(zero, (da1 * a2 + a1 * da2) * half_inv_s, zero);
+        }
         let force = g[0][0] * m.force - (g[0][1] * w) * s;
         let torque = g[1][1] * m.torque - (g[1][0] * ud) * s;
         BitForces {

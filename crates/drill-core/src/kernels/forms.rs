@@ -194,12 +194,22 @@ impl RowGroups {
         let mut first = 0;
         while first < count {
             let tile = (count - first).min(FUSED_TILE);
-            // the tile's vectors side by side, column by column (unused ones zero).
-            xt.clear();
+            // the tile's vectors side by side, column by column (unused ones zero; a full
+            // tile overwrites every entry, so `xt` is only cleared for a partial one).
             xt.resize(cols, [0.0; FUSED_TILE]);
-            for c in 0..tile {
-                for (t, &xj) in xt.iter_mut().zip(&x[(first + c) * cols..][..cols]) {
-                    t[c] = xj;
+            if tile == FUSED_TILE {
+                let x = &x[first * cols..(first + FUSED_TILE) * cols];
+                for (j, t) in xt.iter_mut().enumerate() {
+                    for (c, tc) in t.iter_mut().enumerate() {
+                        *tc = x[c * cols + j];
+                    }
+                }
+            } else {
+                xt.iter_mut().for_each(|t| *t = [0.0; FUSED_TILE]);
+                for c in 0..tile {
+                    for (t, &xj) in xt.iter_mut().zip(&x[(first + c) * cols..][..cols]) {
+                        t[c] = xj;
+                    }
                 }
             }
             let groups = self.data.len() / cols.max(1);

@@ -297,6 +297,7 @@ pub(crate) fn checked(
 /// and `Q⁻¹ Q = I` checked on a probe vector (`|Q⁻¹ (Q x) - x|_∞ ≤ 1e-10 |x|_∞`), the
 /// operation the step uses. an LU factorisation instead of an inverse and a product: about
 /// 0.25 instead of 0.85 ms at `m = 182`.
+#[inline(always)]
 pub(crate) fn checked_lu(
     tm: faer::MatRef<'_, f64>,
     q: Mat<f64>,
@@ -330,6 +331,7 @@ pub(crate) fn checked_lu(
 /// the acceptance of a form `T Q = Q B` with `‖Q⁻¹‖_∞ = inv_norm` and the error `err_id` of
 /// its inverse (named `what`): `Q⁻¹ T Q = B` to 1e-10 relative to the scale of `T` (bounded
 /// by `‖Q⁻¹‖_∞ max |T Q - Q B|`), `err_id ≤ 1e-10`, `1 ≤ cond(Q) ≤ 1e7`, finite.
+#[inline(always)]
 fn accept(
     tm: faer::MatRef<'_, f64>,
     q: &Mat<f64>,

@@ -3,7 +3,9 @@
 //! eigendecomposition.
 //!
 //! with `T₀ Q₀ = Q₀ B₀` ([`MapForm`]), `W = Q₀⁻¹ T Q₀` is block diagonal up to a small
-//! coupling. in three steps, each a change of basis that is checked at the end:
+//! coupling (for a Newmark step map, `W = W₀ + (Q₀⁻¹ E)(X Q₀)` from the change `X` of the
+//! map's lower half: [`MapForm::newmark`]). in three steps, each a change of basis that is
+//! checked at the end:
 //! 1. each diagonal `2 × 2` block of `W` is brought to its canonical form `C_i` (`[[a, b],
 //!    [-b, a]]` for the pair `a ± i b`, `diag(λ_1, λ_2)` for two real eigenvalues);
 //! 2. blocks coupled by more than [`CLUSTER_COUPLING`] times the distance of their
@@ -15,7 +17,11 @@
 //!    `D_j = C_j + Δ_j`, `Δ_j = F_jj + (F P)_jj`: one product `F P` per iteration and a
 //!    `2 × 2` Sylvester equation per pair of blocks. it converges linearly (at 30 + 60 modes
 //!    and the presets' dispersions, `|P| ≈ 5e-3` and about 9 iterations to a change of
-//!    [`STOP`]: a factor of about 1000 every two).
+//!    [`STOP`]: a factor of about 1000 every two). column block `j` of `F P`, and so of the
+//!    next `P` and `Δ_j`, depends on column block `j` of `P` alone: each column block is its
+//!    own fixed point and stops at its own change of [`STOP`], and the product is taken over
+//!    the column blocks still moving (at 30 + 60 modes, two thirds of them stop after 5
+//!    iterations: about 5.4 products instead of 8).
 //!
 //! then `Q = Q₀ S V (I + P)` and `B = diag(D_j)`, checked as a dense form is (`Q⁻¹ Q = I` on
 //! a probe, `Q⁻¹ T Q = B`; [`checked_lu`]: the LU factors of `Q`, no inverse). a map too far from the reference (large clusters, no convergence) is an
@@ -34,11 +40,11 @@ use crate::error::{DrillError, Result};
 pub const CLUSTER_COUPLING: f64 = 0.01;
 /// the largest cluster, in blocks.
 pub const CLUSTER_MAX: usize = 16;
-/// the iterations of the fixed point and its stop: the largest change of `P`. the next
-/// change is 10 to 100 times smaller, so `P` is then within about 1e-14 of the fixed
-/// point and `Q⁻¹ T Q` within about that of `B` (relative): below the round-off that the
-/// spectral step already has in `x` (`cond(Q) ε`, 1e-13 to 1e-12 here). at 30 + 60 modes 9
-/// iterations instead of the 11 to a change of 1e-15.
+/// the iterations of the fixed point and its stop: the largest change of a column block of
+/// `P`. the next change is 10 to 100 times smaller, so `P` is then within about 1e-14 of the
+/// fixed point and `Q⁻¹ T Q` within about that of `B` (relative): below the round-off that
+/// the spectral step already has in `x` (`cond(Q) ε`, 1e-13 to 1e-12 here). at 30 + 60
+/// modes 9 iterations instead of the 11 to a change of 1e-15.
 pub const ITERATIONS: usize = 40;
 pub const STOP: f64 = 1e-13;
 /// the largest `|P_ij|` accepted (`I + P` well conditioned).
@@ -47,19 +53,55 @@ const P_MAX: f64 = 0.5;
 /// a step map and its block form: the reference of the maps near it.
 #[derive(Debug, Clone)]
 pub struct MapForm {
-    /// `T`, row-major `m × m`.
+    /// `T₀`, row-major `m × m`.
     pub t: Vec<f64>,
     pub form: BlockForm,
     /// `Q₀⁻¹`, row-major.
     pub qinv: Vec<f64>,
+    /// `W₀ = Q₀⁻¹ T₀ Q₀`, column-major.
+    pub w: Vec<f64>,
+    /// for a Newmark step map, `(Δt, Q₀⁻¹ E)` with `E = [Δt I; I]` (row-major `m × m/2`):
+    /// see [`MapForm::newmark`].
+    pub lift: Option<(f64, Vec<f64>)>,
 }
 
 impl MapForm {
     /// `t` (row-major `m × m`) with its block form ([`block_diagonalise`]).
     pub fn new(t: Vec<f64>, m: usize) -> Result<Self> {
+        use faer::MatRef;
         let form = block_diagonalise(&t, m)?;
         let qinv = form.inverse();
-        Ok(Self { t, form, qinv })
+        let (q0, q0inv) = (
+            MatRef::from_row_major_slice(&form.q, m, m),
+            MatRef::from_row_major_slice(&qinv, m, m),
+        );
+        let w0 = q0inv * MatRef::from_row_major_slice(&t, m, m) * q0;
+        let w = (0..m * m).map(|k| w0[(k % m, k / m)]).collect();
+        Ok(Self {
+            t,
+            form,
+            qinv,
+            w,
+            lift: None,
+        })
+    }
+
+    /// a Newmark step map `T₀ = (Φ - E₁ A₀) Π` ([`super::spectral::SpectralStepper::step_map`],
+    /// `E₁ = [Δt² I; Δt I]`, `Π` the constraint's projection) with its block form: a map `T`
+    /// of the same step and constraint differs from it by `E X` (`E = [Δt I; I]`, `X` the
+    /// change of its lower half), so `Q₀⁻¹ T Q₀ = W₀ + (Q₀⁻¹ E)(X Q₀)`: one product of
+    /// `m × m/2` by `m/2 × m` matrices twice instead of two `m × m` products.
+    pub fn newmark(t: Vec<f64>, m: usize, dt: f64) -> Result<Self> {
+        let mut form = Self::new(t, m)?;
+        let n = m / 2;
+        let y = (0..m * n)
+            .map(|k| {
+                let (i, j) = (k / n, k % n);
+                dt * form.qinv[i * m + j] + form.qinv[i * m + n + j]
+            })
+            .collect();
+        form.lift = (m.is_multiple_of(2) && dt.is_finite()).then_some((dt, y));
+        Ok(form)
     }
 }
 
@@ -292,6 +334,26 @@ fn changes(x: &[f64], y: &[f64]) -> (f64, f64) {
     }
 }
 
+/// the change `X` of the lower half of a Newmark step map (row-major `m/2 × m`), when its
+/// upper half changed by `Δt X` to round-off (`max |ΔT_upper - Δt X| ≤ LIFT_TOLERANCE max |T|`);
+/// `None` otherwise (another step or constraint), then `W` is taken in full.
+#[inline(always)]
+fn lower_change(t: &[f64], t0: &[f64], m: usize, dt: f64) -> Option<Vec<f64>> {
+    let n = m / 2;
+    let (upper, lower) = t.split_at(n * m);
+    let (upper0, lower0) = t0.split_at(n * m);
+    let x: Vec<f64> = lower.iter().zip(lower0).map(|(a, b)| a - b).collect();
+    let (mut off, mut size) = (0.0f64, 0.0f64);
+    for ((a, b), d) in upper.iter().zip(upper0).zip(&x) {
+        off = off.max((a - b - dt * d).abs());
+        size = size.max(a.abs());
+    }
+    (off <= LIFT_TOLERANCE * size).then_some(x)
+}
+
+/// see [`lower_change`]: a few units of round-off.
+const LIFT_TOLERANCE: f64 = 64.0 * f64::EPSILON;
+
 fn far(why: String) -> DrillError {
     DrillError::Numerical(format!("the step map is too far from its reference: {why}"))
 }
@@ -323,6 +385,61 @@ fn block(a: &[f64], m: usize, i: usize, j: usize) -> [f64; 4] {
     [c0[2 * i], c1[2 * i], c0[2 * i + 1], c1[2 * i + 1]]
 }
 
+/// `W = Q₀⁻¹ T Q₀` (column-major) for the reference `near` (`T₀ Q₀ = Q₀ B₀`): from the change
+/// of the lower half of a Newmark map when `near` is one ([`MapForm::newmark`],
+/// [`lower_change`]), two `m × m` products otherwise.
+#[inline(always)]
+fn in_reference_basis(t: &[f64], m: usize, near: &MapForm) -> Vec<f64> {
+    use faer::{MatMut, MatRef};
+    let q0 = MatRef::from_row_major_slice(&near.form.q, m, m);
+    let lifted = near
+        .lift
+        .as_ref()
+        .and_then(|(dt, y)| lower_change(t, &near.t, m, *dt).map(|x| (x, y)));
+    if let Some((x, y)) = lifted {
+        // W₀ + (Q₀⁻¹ E)(X Q₀).
+        let n = m / 2;
+        let mut xq = vec![0.0; n * m];
+        let mut w = near.w.clone();
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut xq, n, m),
+            Accum::Replace,
+            MatRef::from_row_major_slice(&x, n, m),
+            q0,
+            1.0,
+            Par::Seq,
+        );
+        matmul(
+            MatMut::from_column_major_slice_mut(&mut w, m, m),
+            Accum::Add,
+            MatRef::from_row_major_slice(y, m, n),
+            MatRef::from_column_major_slice(&xq, n, m),
+            1.0,
+            Par::Seq,
+        );
+        return w;
+    }
+    let mut tq = vec![0.0; m * m];
+    let mut w = vec![0.0; m * m];
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut tq, m, m),
+        Accum::Replace,
+        MatRef::from_row_major_slice(t, m, m),
+        q0,
+        1.0,
+        Par::Seq,
+    );
+    matmul(
+        MatMut::from_column_major_slice_mut(&mut w, m, m),
+        Accum::Replace,
+        MatRef::from_row_major_slice(&near.qinv, m, m),
+        MatRef::from_column_major_slice(&tq, m, m),
+        1.0,
+        Par::Seq,
+    );
+    w
+}
+
 /// the block form of `t` (row-major `m × m`) from that of the nearby map `near`; an error
 /// when it cannot be reached this way (then [`block_diagonalise`] of `t`).
 #[inline(always)]
@@ -336,28 +453,9 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
     }
     let nb = m / 2;
     let tm = MatRef::from_row_major_slice(t, m, m);
-    let q0 = MatRef::from_row_major_slice(&near.form.q, m, m);
-    let q0inv = MatRef::from_row_major_slice(&near.qinv, m, m);
     // W = Q₀⁻¹ T Q₀ and the basis Q₀, column-major from here on.
-    let mut tq = vec![0.0; m * m];
-    let mut w = vec![0.0; m * m];
-    matmul(
-        MatMut::from_column_major_slice_mut(&mut tq, m, m),
-        Accum::Replace,
-        tm,
-        q0,
-        1.0,
-        Par::Seq,
-    );
-    matmul(
-        MatMut::from_column_major_slice_mut(&mut w, m, m),
-        Accum::Replace,
-        q0inv,
-        MatRef::from_column_major_slice(&tq, m, m),
-        1.0,
-        Par::Seq,
-    );
-    let mut basis = tq;
+    let mut w = in_reference_basis(t, m, near);
+    let mut basis = vec![0.0; m * m];
     for c in 0..m {
         for (r, x) in basis[c * m..(c + 1) * m].iter_mut().enumerate() {
             *x = near.form.q[r * m + c];
@@ -456,28 +554,38 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
             Sylvester::General(_) => [f64::NAN; 4],
         })
         .collect();
-    // P and its next iterate, and F P, column-major.
+    // P, column-major. its column blocks are independent fixed points (column block j of
+    // F P and Δ_j depend on column block j of P only), so each stops at its own change of
+    // STOP: the product F P is taken over the column blocks still moving (`active`,
+    // gathered into `pa`), fewer and fewer in the last iterations.
     let mut p = vec![0.0; m * m];
-    let mut next = vec![0.0; m * m];
-    let mut fp = vec![0.0; m * m];
-    let mut converged = false;
+    let mut active: Vec<usize> = (0..nb).collect();
+    let mut pa = vec![0.0; m * m];
+    let mut fpa = vec![0.0; m * m];
+    let mut column = vec![0.0; 2 * m];
     for iteration in 0..ITERATIONS {
+        let k = active.len();
         if iteration > 0 {
+            for (a, &j) in active.iter().enumerate() {
+                pa[2 * a * m..(2 * a + 2) * m].copy_from_slice(&p[2 * j * m..(2 * j + 2) * m]);
+            }
             matmul(
-                MatMut::from_column_major_slice_mut(&mut fp, m, m),
+                MatMut::from_column_major_slice_mut(&mut fpa[..2 * k * m], m, 2 * k),
                 Accum::Replace,
                 MatRef::from_column_major_slice(&f, m, m),
-                MatRef::from_column_major_slice(&p, m, m),
+                MatRef::from_column_major_slice(&pa[..2 * k * m], m, 2 * k),
                 1.0,
                 Par::Seq,
             );
         }
-        for j in 0..nb {
+        let mut still = 0;
+        for a in 0..k {
+            let j = active[a];
             let (c0, c1) = (2 * j, 2 * j + 1);
             let (f0, f1) = (col(&f, m, c0), col(&f, m, c1));
-            let (g0, g1) = (col(&fp, m, c0), col(&fp, m, c1));
+            let (g0, g1) = (col(&fpa, m, 2 * a), col(&fpa, m, 2 * a + 1));
             let (p0, p1) = (col(&p, m, c0), col(&p, m, c1));
-            let (n0, n1) = next[c0 * m..(c1 + 1) * m].split_at_mut(m);
+            let (n0, n1) = column.split_at_mut(m);
             // Δ_j = F_jj + (F P)_jj (row-major).
             let delta = [
                 f0[c0] + g0[c0],
@@ -501,19 +609,30 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
                 };
                 (n0[r0], n1[r0], n0[r1], n1[r1]) = (x[0], x[1], x[2], x[3]);
             }
+            (n0[c0], n1[c0], n0[c1], n1[c1]) = (0.0, 0.0, 0.0, 0.0);
+            let pj = &mut p[2 * j * m..(2 * j + 2) * m];
+            let (change, largest) = changes(pj, &column);
+            pj.copy_from_slice(&column);
+            if !(change.is_finite() && largest <= P_MAX) {
+                return Err(far(format!(
+                    "|P| = {largest:e}, change {change:e} (column block {j})"
+                )));
+            }
+            if change > STOP {
+                active[still] = j;
+                still += 1;
+            }
         }
-        let (change, largest) = changes(&p, &next);
-        std::mem::swap(&mut p, &mut next);
-        if !(change.is_finite() && largest <= P_MAX) {
-            return Err(far(format!("|P| = {largest:e}, change {change:e}")));
-        }
-        if change <= STOP {
-            converged = true;
+        active.truncate(still);
+        if active.is_empty() {
             break;
         }
     }
-    if !converged {
-        return Err(far(format!("no convergence in {ITERATIONS} iterations")));
+    if !active.is_empty() {
+        return Err(far(format!(
+            "no convergence in {ITERATIONS} iterations ({} column blocks moving)",
+            active.len()
+        )));
     }
     // D_j = C_j + F_jj + (F P)_jj with the final P (the diagonal blocks of F P only).
     let blocks: Vec<[f64; 4]> = (0..nb)
@@ -601,6 +720,99 @@ mod tests {
         }
     }
 
+    /// the eigenvalues of the blocks of `form` are those of the map `t` (faer's, on `t`
+    /// itself), to 1e-12.
+    fn assert_same_spectrum(form: &BlockForm, t: &[f64], m: usize) {
+        let dense = block_diagonalise(t, m).unwrap();
+        let spectrum = |blocks: &[[f64; 4]]| {
+            let mut e: Vec<(f64, f64)> = blocks
+                .iter()
+                .flat_map(|b| {
+                    let (_, c, _) = canonical(*b).unwrap();
+                    c.eigenvalues()
+                })
+                .collect();
+            e.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
+            e
+        };
+        let (a, b) = (spectrum(&form.blocks), spectrum(&dense.blocks));
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(b) {
+            assert!(
+                (x.0 - y.0).abs() < 1e-12 && (x.1 - y.1).abs() < 1e-12,
+                "{x:?} {y:?}"
+            );
+        }
+    }
+
+    /// damped rotations `r e^{±iθ}` in a skewed basis: a map with a known block form.
+    fn skewed_map(nb: usize) -> Vec<f64> {
+        let m = 2 * nb;
+        let pairs: Vec<[f64; 4]> = (0..nb)
+            .map(|k| {
+                let (r, th) = (0.99 - 0.01 * k as f64, 0.05 + 0.04 * k as f64);
+                [r * th.cos(), r * th.sin(), -r * th.sin(), r * th.cos()]
+            })
+            .collect();
+        let p0 = Mat::<f64>::from_fn(m, m, |i, j| {
+            if i == j {
+                1.0
+            } else {
+                0.1 * ((3 * i + 5 * j) % 7) as f64 / 7.0
+            }
+        });
+        similar(&pairs, &p0)
+    }
+
+    /// a reference `T₀` and maps `T = T₀ + E X` (`E = [Δt I; I]`, the change of a Newmark
+    /// step map): `W` from the lower half's change is `Q₀⁻¹ T Q₀` to round-off; a change of
+    /// another shape is taken in full; both give the map's block form.
+    #[test]
+    fn a_newmark_change_is_lifted_and_any_other_taken_in_full() {
+        let (nb, dt) = (6, 0.05);
+        let (m, n) = (2 * nb, nb);
+        let t0 = skewed_map(nb);
+        let lifted = MapForm::newmark(t0.clone(), m, dt).unwrap();
+        let plain = MapForm::new(t0.clone(), m).unwrap();
+        assert!(lifted.lift.is_some() && plain.lift.is_none());
+        let x: Vec<f64> = (0..n * m)
+            .map(|k| 1e-3 * (((k * 7919) % 13) as f64 / 13.0 - 0.5))
+            .collect();
+        let t: Vec<f64> = t0
+            .iter()
+            .enumerate()
+            .map(|(k, v)| {
+                let (i, j) = (k / m, k % m);
+                v + if i < n {
+                    dt * x[i * m + j]
+                } else {
+                    x[(i - n) * m + j]
+                }
+            })
+            .collect();
+        assert!(lower_change(&t, &t0, m, dt).is_some());
+        let (w_lift, w_full) = (
+            in_reference_basis(&t, m, &lifted),
+            in_reference_basis(&t, m, &plain),
+        );
+        let scale = w_full.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+        let diff = w_lift
+            .iter()
+            .zip(&w_full)
+            .fold(0.0f64, |a, (x, y)| a.max((x - y).abs()));
+        assert!(diff <= 16.0 * m as f64 * f64::EPSILON * scale, "{diff:e}");
+        assert_same_spectrum(&block_diagonalise_near(&t, m, &lifted).unwrap(), &t, m);
+        // the upper half changed apart from the lower one: no lift, the same form.
+        let mut other = t.clone();
+        other[1] += 1e-4;
+        assert!(lower_change(&other, &t0, m, dt).is_none());
+        assert_same_spectrum(
+            &block_diagonalise_near(&other, m, &lifted).unwrap(),
+            &other,
+            m,
+        );
+    }
+
     /// a reference map and a perturbed one with two nearly equal pairs (a cluster): the
     /// near form is a checked block form of the perturbed map, with its eigenvalues.
     #[test]
@@ -633,25 +845,7 @@ mod tests {
         };
         let t = perturbed(&t0);
         let form = block_diagonalise_near(&t, m, &near).unwrap();
-        // the eigenvalues of the blocks are those of the map (faer's, on t itself).
-        let dense = block_diagonalise(&t, m).unwrap();
-        let spectrum = |blocks: &[[f64; 4]]| {
-            let mut e: Vec<(f64, f64)> = blocks
-                .iter()
-                .flat_map(|b| {
-                    let (_, c, _) = canonical(*b).unwrap();
-                    c.eigenvalues()
-                })
-                .collect();
-            e.sort_by(|x, y| x.0.total_cmp(&y.0).then(x.1.total_cmp(&y.1)));
-            e
-        };
-        for (x, y) in spectrum(&form.blocks).iter().zip(spectrum(&dense.blocks)) {
-            assert!(
-                (x.0 - y.0).abs() < 1e-12 && (x.1 - y.1).abs() < 1e-12,
-                "{x:?} {y:?}"
-            );
-        }
+        assert_same_spectrum(&form, &t, m);
         // the reference itself gives its own form back, bit for bit.
         let same = block_diagonalise_near(&t0, m, &near).unwrap();
         assert_eq!(same.q, near.form.q);

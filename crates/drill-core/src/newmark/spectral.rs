@@ -293,7 +293,7 @@ impl SpectralStepper {
     /// for the systems near `sys` (the realizations of the random model near the mean one).
     #[inline(always)]
     pub fn map_form(sys: &DenseSystem, drive: &Drive) -> Result<MapForm> {
-        MapForm::new(Self::step_map(sys, drive), 2 * sys.dim())
+        MapForm::newmark(Self::step_map(sys, drive), 2 * sys.dim(), drive.dt)
     }
 
     /// the step map `T` of `sys` (row-major `2n × 2n`, with the constraint's projection).
@@ -332,9 +332,15 @@ impl SpectralStepper {
         let hdt = 0.5 * dt;
         let lift = |w: &[f64]| lift(w, dt);
         let at_omega: Vec<f64> = at.iter().map(|x| x * omega_top).collect();
-        let form = match near.map(|f| block_diagonalise_near(&t, m, f)) {
-            Some(Ok(form)) => form,
-            _ => block_diagonalise(&t, m)?,
+        // (a match, not `Option::map` with a closure: a closure that is not inlined is
+        // compiled for the baseline instruction set, not the kernel's.)
+        let near_form = match near {
+            Some(f) => block_diagonalise_near(&t, m, f).ok(),
+            None => None,
+        };
+        let form = match near_form {
+            Some(form) => form,
+            None => block_diagonalise(&t, m)?,
         };
         let nb = form.blocks.len().div_ceil(LANES) * LANES;
         // the blocks with an eigenvalue near 1 keep their drive in the block loop: last,
@@ -569,6 +575,7 @@ impl SpectralStepper {
     }
 
     /// whether the state is finite.
+    #[inline(always)]
     fn is_finite(&self) -> bool {
         self.state
             .iter()
@@ -771,6 +778,7 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
         self.out
     }
 
+    #[inline(always)]
     fn is_finite(&self, l: usize) -> bool {
         self.lanes[l].is_finite()
     }

@@ -220,6 +220,12 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
         self.f = f;
     }
 
+    /// whether [`Tracker::end`] of this step reads which states are finite (a checkpoint).
+    #[inline(always)]
+    pub fn checks_state(&self) -> bool {
+        self.phase == 0
+    }
+
     /// whether the batch should keep `q_{n+1}` of `step` (the displacement norm, on the
     /// window's checkpoints).
     #[inline(always)]
@@ -275,8 +281,8 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
 
     /// ends `step` at time `t` with the steppers' outputs (a pending checkpoint when
     /// [`Tracker::checkpoint`])
-    /// in the lanes of `live`; the lanes whose state is not finite (`finite(l)` false, at the
-    /// checkpoints) are returned with their error.
+    /// in the lanes of `live`; the lanes whose state is not finite (not in `finite`, read at
+    /// the checkpoints: [`Tracker::checks_state`]) are returned with their error.
     #[inline(always)]
     pub fn end(
         &mut self,
@@ -284,7 +290,7 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
         t: f64,
         out: [R; 3],
         live: Mask,
-        finite: impl Fn(usize) -> bool,
+        finite: Mask,
         failed: &mut [Option<DrillError>; N],
     ) -> Mask {
         let in_window = step >= self.schedule.first && step <= self.schedule.last;
@@ -295,7 +301,7 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
         if self.phase == 0 {
             let y_finite = self.y[0].finite() & self.y[1].finite();
             for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
-                if (y_finite >> l) & 1 == 0 || !finite(l) {
+                if ((y_finite & finite) >> l) & 1 == 0 {
                     failed[l] = Some(DrillError::NonFinite {
                         step,
                         time: t,

@@ -131,7 +131,15 @@ fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
         tk.solved(end.y, end.forces, end.iterate & live, &full);
         batch.correct(end.forces, live, tk.checkpoint(step));
         let out = batch.outputs();
-        live &= !tk.end(step, t, out, live, |l| batch.is_finite(l), &mut failed);
+        // (a loop here, not a closure given to `end`: a closure that is not inlined is
+        // compiled for the baseline instruction set, not the kernel's.)
+        let mut finite: Mask = 0;
+        if tk.checks_state() {
+            for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
+                finite |= (batch.is_finite(l) as Mask) << l;
+            }
+        }
+        live &= !tk.end(step, t, out, live, finite, &mut failed);
         if tk.norms_due(step == steps) {
             norms(&mut tk, batch, live);
         }

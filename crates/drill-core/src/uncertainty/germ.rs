@@ -36,12 +36,20 @@ pub fn sample_germ<R: Rng + ?Sized>(p: usize, delta: f64, rng: &mut R) -> Result
             l[j * p + jp] = sigma * x;
         }
     }
-    // G = Lᵀ L: G_ab = Σ_k L_ka L_kb, k <= min(a, b).
+    // G = Lᵀ L: G_ab = Σ_k L_ka L_kb, k <= min(a, b), summed in the order of k, row k of L
+    // at a time (the upper triangle, then mirrored).
+    for k in 0..p {
+        let lk = &l[k * p..(k + 1) * p];
+        for a in k..p {
+            let x = lk[a];
+            for (gab, y) in g[a * p + a..(a + 1) * p].iter_mut().zip(&lk[a..]) {
+                *gab += x * y;
+            }
+        }
+    }
     for a in 0..p {
-        for b in a..p {
-            let s: f64 = (0..=a).map(|k| l[k * p + a] * l[k * p + b]).sum();
-            g[a * p + b] = s;
-            g[b * p + a] = s;
+        for b in a + 1..p {
+            g[b * p + a] = g[a * p + b];
         }
     }
     Ok(g)
