@@ -170,32 +170,34 @@ fn simulate_from_the_cache_gives_the_bits_of_a_fresh_model() {
 
 #[test]
 fn the_widest_batch_keeps_its_block_coefficients_in_the_l1_budget() {
-    // 22 coefficients per block, eight blocks per group (1408 bytes): the paper's 13 modes
-    // (2 groups) run eight together, the default 19 (3 groups) four, 30 + 60 + 1 (12 groups)
-    // one; the full-order model shares one system across its lanes.
-    let at = |p: &drill_core::Params| {
+    // 22 coefficients per block, eight blocks per group (1408 bytes): with eight lanes
+    // (avx512) the paper's 13 modes (2 groups) run eight together, the default 19 (3 groups)
+    // four, 30 + 60 + 1 (12 groups) one; with four lanes (avx2, portable) 13 and 19 modes run
+    // four; the full-order model shares one system across its lanes (eight with a vector
+    // kernel).
+    let at = |p: &drill_core::Params, kernel: Kernel| {
         let model = DynamicModel::new(p, 100.0, 100e3).unwrap();
-        (model.n, drill_core::run::widest(Kernel::Avx2, &model))
+        (model.n, drill_core::run::widest(kernel, &model))
     };
-    assert_eq!(at(&paper()), (13, 8));
-    assert_eq!(at(&default()), (19, 4));
+    assert_eq!(at(&paper(), Kernel::Avx512), (13, 8));
+    assert_eq!(at(&paper(), Kernel::Avx2), (13, 4));
+    assert_eq!(at(&default(), Kernel::Avx512), (19, 4));
+    assert_eq!(at(&default(), Kernel::Avx2), (19, 4));
     let mut large = default();
     large.model.axial_modes = 30;
     large.model.torsional_modes = 60;
-    assert_eq!(at(&large), (91, 1));
+    assert_eq!(at(&large, Kernel::Avx512), (91, 1));
+    assert_eq!(at(&large, Kernel::Avx2), (91, 1));
     let full = common::full(drill_core::params::Basis::ClampedTop);
-    assert_eq!(
-        drill_core::run::widest(
-            Kernel::Avx2,
-            &DynamicModel::new(&full, 100.0, 100e3).unwrap()
-        ),
-        8
-    );
-    assert_eq!(
-        drill_core::run::widest(
-            Kernel::Portable,
-            &DynamicModel::new(&paper(), 100.0, 100e3).unwrap()
-        ),
-        4
-    );
+    assert_eq!(at(&full, Kernel::Avx512).1, 8);
+    assert_eq!(at(&full, Kernel::Avx2).1, 8);
+    assert_eq!(at(&full, Kernel::Portable).1, 4);
+    assert_eq!(at(&paper(), Kernel::Portable), (13, 4));
+    // fewer batches than threads: narrower batches, down to one lane.
+    use drill_core::run::width_for;
+    assert_eq!(width_for(8, 8, 2), 4);
+    assert_eq!(width_for(8, 64, 2), 8);
+    assert_eq!(width_for(4, 3, 2), 2);
+    assert_eq!(width_for(8, 1, 2), 1);
+    assert_eq!(width_for(8, 8, 1), 8);
 }

@@ -11,6 +11,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use super::lanes::Lanes;
+use super::Kernel;
 
 /// the rows of one vector of lanes.
 pub const GROUP: usize = 8;
@@ -178,12 +179,38 @@ pub const FUSED_TILE: usize = 8;
 
 impl RowGroups {
     /// `out[c rows + i] = a_i · x[c cols..(c + 1) cols]` for the `count` vectors, each dot
-    /// one running sum over the columns in order (`FUSED`: fused multiply-adds), two groups
-    /// of rows and [`FUSED_TILE`] vectors per pass (the matrix read once per tile). not the
-    /// bits of [`RowGroups::dots`]: for the forms whose rounding is free. `xt` is working
-    /// memory.
+    /// one running sum over the columns in order, with fused multiply-adds except with the
+    /// portable `kernel`: [`RowGroups::fused_dots_many`] compiled for the kernel (a fused
+    /// multiply-add outside code compiled with FMA is a call to libm's `fma`). the two vector
+    /// kernels give the same bits.
+    pub fn fused_dots(
+        &self,
+        kernel: Kernel,
+        x: &[f64],
+        count: usize,
+        xt: &mut Vec<[f64; FUSED_TILE]>,
+        out: &mut [f64],
+    ) {
+        match kernel {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA.
+            Kernel::Avx2 => unsafe { fused_dots_avx2(self, x, count, xt, out) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx512` is only ever chosen when the CPU has AVX-512 and FMA.
+            Kernel::Avx512 => unsafe { fused_dots_avx512(self, x, count, xt, out) },
+            _ => self.fused_dots_many::<false, false>(x, count, xt, out),
+        }
+    }
+
+    /// `out[c rows + i] = a_i · x[c cols..(c + 1) cols]` for the `count` vectors, each dot
+    /// one running sum over the columns in order (`FUSED`: fused multiply-adds), the matrix
+    /// read once per tile of [`FUSED_TILE`] vectors: by two groups of rows and the whole tile
+    /// per pass when `WIDE` (32 accumulators: AVX-512's registers), else by one group and
+    /// half the tile (8 accumulators: AVX2's 16 registers hold them with the operands). the
+    /// order of the sums does not depend on `WIDE`. not the bits of [`RowGroups::dots`]: for
+    /// the forms whose rounding is free. `xt` is working memory.
     #[inline(always)]
-    pub fn fused_dots_many<const FUSED: bool>(
+    pub fn fused_dots_many<const FUSED: bool, const WIDE: bool>(
         &self,
         x: &[f64],
         count: usize,
@@ -214,21 +241,82 @@ impl RowGroups {
             }
             let groups = self.data.len() / cols.max(1);
             let group = |g: usize| &self.data[g * cols..(g + 1) * cols];
-            for p in 0..groups.div_ceil(2) {
-                let both = 2 * p + 1 < groups;
-                let second = if both { group(2 * p + 1) } else { group(2 * p) };
-                let acc = fused_pair::<FUSED>(group(2 * p), second, xt);
-                for (h, acc) in acc.iter().enumerate().take(1 + both as usize) {
-                    let base = (2 * p + h) * GROUP;
-                    let len = GROUP.min(rows - base);
-                    for c in 0..tile {
-                        out[(first + c) * rows + base..][..len].copy_from_slice(&acc[c][..len]);
+            let mut store = |g: usize, c0: usize, acc: &[[f64; GROUP]]| {
+                let base = g * GROUP;
+                let len = GROUP.min(rows - base);
+                for (c, acc) in acc.iter().enumerate().take(tile.saturating_sub(c0)) {
+                    out[(first + c0 + c) * rows + base..][..len].copy_from_slice(&acc[..len]);
+                }
+            };
+            if WIDE {
+                for p in 0..groups.div_ceil(2) {
+                    let both = 2 * p + 1 < groups;
+                    let second = if both { group(2 * p + 1) } else { group(2 * p) };
+                    let acc = fused_pair::<FUSED>(group(2 * p), second, xt);
+                    for (h, acc) in acc.iter().enumerate().take(1 + both as usize) {
+                        store(2 * p + h, 0, acc);
+                    }
+                }
+            } else {
+                for g in 0..groups {
+                    for half in 0..(tile.div_ceil(HALF_TILE)) {
+                        let acc = fused_half::<FUSED>(group(g), xt, half * HALF_TILE);
+                        store(g, half * HALF_TILE, &acc);
                     }
                 }
             }
             first += tile;
         }
     }
+}
+
+/// the vectors of one pass of [`RowGroups::fused_dots_many`] when not `WIDE`.
+const HALF_TILE: usize = FUSED_TILE / 2;
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn fused_dots_avx2(
+    m: &RowGroups,
+    x: &[f64],
+    count: usize,
+    xt: &mut Vec<[f64; FUSED_TILE]>,
+    out: &mut [f64],
+) {
+    m.fused_dots_many::<true, false>(x, count, xt, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn fused_dots_avx512(
+    m: &RowGroups,
+    x: &[f64],
+    count: usize,
+    xt: &mut Vec<[f64; FUSED_TILE]>,
+    out: &mut [f64],
+) {
+    m.fused_dots_many::<true, true>(x, count, xt, out)
+}
+
+/// the dots of one group of rows (`a`, column by column) with the [`HALF_TILE`] vectors of
+/// `xt` from `c0` on: one running sum per row and vector.
+#[inline(always)]
+fn fused_half<const FUSED: bool>(
+    a: &[Lanes<GROUP>],
+    xt: &[[f64; FUSED_TILE]],
+    c0: usize,
+) -> [[f64; GROUP]; HALF_TILE] {
+    let z = [0.0f64; GROUP];
+    let (mut a0, mut a1, mut a2, mut a3) = (z, z, z, z);
+    for (ca, xj) in a.iter().zip(xt) {
+        let xj = &xj[c0..c0 + HALF_TILE];
+        for r in 0..GROUP {
+            a0[r] = madd::<FUSED>(ca.0[r], xj[0], a0[r]);
+            a1[r] = madd::<FUSED>(ca.0[r], xj[1], a1[r]);
+            a2[r] = madd::<FUSED>(ca.0[r], xj[2], a2[r]);
+            a3[r] = madd::<FUSED>(ca.0[r], xj[3], a3[r]);
+        }
+    }
+    [a0, a1, a2, a3]
 }
 
 /// the dots of two groups of rows (`a`, `b`, column by column) with the [`FUSED_TILE`]
@@ -294,9 +382,9 @@ mod tests {
             for fused in [false, true] {
                 let mut out = vec![f64::NAN; rows * count];
                 if fused {
-                    m.fused_dots_many::<true>(&x, count, &mut Vec::new(), &mut out);
+                    m.fused_dots_many::<true, true>(&x, count, &mut Vec::new(), &mut out);
                 } else {
-                    m.fused_dots_many::<false>(&x, count, &mut Vec::new(), &mut out);
+                    m.fused_dots_many::<false, false>(&x, count, &mut Vec::new(), &mut out);
                 }
                 for c in 0..count {
                     for i in 0..rows {
@@ -312,6 +400,39 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    #[test]
+    fn fused_dots_have_the_same_bits_in_both_layouts_and_vector_kernels() {
+        for (rows, cols, count) in [(8, 5, 9), (13, 16, 8), (91, 192, 11), (17, 30, 3)] {
+            let a = |i: usize, j: usize| fill(i * 131 + j * 7 + 3);
+            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 17 + 1)).collect();
+            let m = RowGroups::new(rows, cols, a);
+            let run = |f: &dyn Fn(&mut Vec<f64>)| {
+                let mut out = vec![f64::NAN; rows * count];
+                f(&mut out);
+                out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            };
+            let wide = run(&|o| m.fused_dots_many::<true, true>(&x, count, &mut Vec::new(), o));
+            let half = run(&|o| m.fused_dots_many::<true, false>(&x, count, &mut Vec::new(), o));
+            assert_eq!(wide, half, "{rows}x{cols}, {count} vectors");
+            for kernel in [Kernel::Avx2, Kernel::Avx512]
+                .into_iter()
+                .filter(|k| k.available())
+            {
+                let got = run(&|o| m.fused_dots(kernel, &x, count, &mut Vec::new(), o));
+                assert_eq!(
+                    got,
+                    wide,
+                    "{} {rows}x{cols}, {count} vectors",
+                    kernel.name()
+                );
+            }
+            let portable =
+                run(&|o| m.fused_dots_many::<false, true>(&x, count, &mut Vec::new(), o));
+            let p2 = run(&|o| m.fused_dots(Kernel::Portable, &x, count, &mut Vec::new(), o));
+            assert_eq!(portable, p2, "portable {rows}x{cols}, {count} vectors");
         }
     }
 

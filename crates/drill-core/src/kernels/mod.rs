@@ -9,9 +9,9 @@
 //! compiles its time loop for that kernel.
 //!
 //! - `avx512`: the time loop compiled for AVX-512 (eight batch lanes in one register), the
-//!   block loop with AVX-512 and FMA;
-//! - `avx2`: the time loop compiled for AVX2 (four batch lanes to a register), the block loop
-//!   with AVX2 and FMA;
+//!   block loop and the norm kernel with AVX-512 and FMA;
+//! - `avx2`: the time loop compiled for AVX2 (four batch lanes, one register), the block loop
+//!   and the norm kernel with AVX2 and FMA;
 //! - `portable`: plain Rust, the scalar reference.
 //!
 //! the vector block loops fuse multiply-adds, the portable one does not: the portable kernel
@@ -72,12 +72,15 @@ impl Kernel {
         )
     }
 
-    /// the realizations a Monte Carlo batch integrates together with this kernel (one
-    /// register of lanes with AVX-512, two with AVX2, four lanes for the portable loop).
+    /// the realizations a Monte Carlo batch integrates together with this kernel: one
+    /// register of lanes (eight with AVX-512, four with AVX2), four lanes for the portable
+    /// loop. eight lanes in two AVX2 registers need twice the registers for the law's and
+    /// Newton's lane values, of which AVX2 has half as many: they spill (13 modes on an AMD
+    /// EPYC with AVX2: four lanes 1.16 times faster on one thread, 1.08 on two).
     pub fn batch(self) -> usize {
         match self {
-            Kernel::Portable => 4,
-            Kernel::Avx2 | Kernel::Avx512 => 8,
+            Kernel::Portable | Kernel::Avx2 => 4,
+            Kernel::Avx512 => 8,
         }
     }
 }
@@ -186,7 +189,11 @@ pub fn dispatch<T: Task>(kernel: Kernel, task: T) -> T::Output {
 }
 
 // the time loop is compiled without `fma`: its lane arithmetic must stay unfused (the same
-// bits as the portable loop); the block loop enables it for itself.
+// bits as the portable loop); the block loop and the norm kernel enable it for themselves
+// (`blocks::advance`, `forms::RowGroups::fused_dots`). a `mul_add` compiled here would be a
+// call to libm's `fma`: the norm kernel's were 58 % of a 91-mode realization on an AVX2 CPU,
+// while `avx512f`, which implies `fma`, hid it. (rustc never fuses `a * b + c` by itself, so
+// the implied `fma` does not change the time loop's bits.)
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<T: Task>(task: T) -> T::Output {

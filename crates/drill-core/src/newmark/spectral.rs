@@ -746,11 +746,8 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
         let (z, inputs) = (&self.staged_z[l], &self.staged_inputs[l]);
         let (count, n) = (inputs.len(), shared.n);
         q.resize(STAGED.max(count) * n, 0.0);
-        if self.lanes[l].kernel == Kernel::Portable {
-            map.rows.fused_dots_many::<false>(z, count, &mut self.xt, q);
-        } else {
-            map.rows.fused_dots_many::<true>(z, count, &mut self.xt, q);
-        }
+        map.rows
+            .fused_dots(self.lanes[l].kernel, z, count, &mut self.xt, q);
         for ((o, y), (&[t, force, torque], &tc)) in out
             .iter_mut()
             .zip(q.chunks_exact_mut(n))

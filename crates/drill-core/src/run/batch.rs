@@ -35,15 +35,33 @@ pub const BATCH: usize = 4;
 pub const L1_BUDGET: usize = 24 * 1024;
 
 /// the widest batch of `model` with `kernel`: [`Kernel::batch`], halved while the block
-/// coefficients of its realizations exceed [`L1_BUDGET`] (the full-order model's lanes
-/// share one system: always [`Kernel::batch`]).
+/// coefficients of its realizations exceed [`L1_BUDGET`]. the full-order model's lanes
+/// share one system and its tridiagonal solves keep few lane values live: eight with either
+/// vector kernel (with AVX2, in two registers: 58.6 against 77.9 ms per realization with
+/// four, one thread, medians of five interleaved rounds), four with the portable one.
 pub fn widest(kernel: Kernel, model: &DynamicModel) -> usize {
+    let Structure::Modal { .. } = model.structure else {
+        return match kernel {
+            Kernel::Portable => kernel.batch(),
+            Kernel::Avx2 | Kernel::Avx512 => 8,
+        };
+    };
     let mut lanes = kernel.batch();
-    if let Structure::Modal { .. } = model.structure {
-        let each = model.n.div_ceil(LANES) * std::mem::size_of::<Blocks>();
-        while lanes > 1 && lanes * each > L1_BUDGET {
-            lanes /= 2;
-        }
+    let each = model.n.div_ceil(LANES) * std::mem::size_of::<Blocks>();
+    while lanes > 1 && lanes * each > L1_BUDGET {
+        lanes /= 2;
+    }
+    lanes
+}
+
+/// the batch width for `count` realizations on `threads` threads: `widest`, halved while
+/// the batches are fewer than the threads (eight realizations of the full-order model on two
+/// threads run as two batches of four, not one of eight on one thread). the bits of a
+/// realization never depend on its batch.
+pub fn width_for(widest: usize, count: usize, threads: usize) -> usize {
+    let mut lanes = widest.max(1);
+    while lanes > 1 && count.div_ceil(lanes) < threads {
+        lanes /= 2;
     }
     lanes
 }

@@ -14,7 +14,7 @@ pub(crate) mod time_loop;
 
 use std::sync::atomic::AtomicBool;
 
-pub use batch::{run_batch, widest, BATCH, L1_BUDGET};
+pub use batch::{run_batch, widest, width_for, BATCH, L1_BUDGET};
 pub use montecarlo::{run_monte_carlo, McOptions, McOutput};
 pub(crate) use setup::{Run, Start};
 

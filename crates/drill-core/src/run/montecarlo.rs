@@ -120,12 +120,15 @@ pub fn run_monte_carlo(
         }
     };
     // realizations `first + i` for `i` in `b B .. (b + 1) B`, integrated together (the same
-    // bits as one by one), `B` the widest batch of the kernel for this model. batches are fixed by the
-    // realization index, never by the thread, and each realization keeps its own stream.
-    let width = opts
-        .lanes
-        .unwrap_or_else(|| super::batch::widest(kernel, model))
-        .max(1);
+    // bits as one by one), `B` the widest batch of the kernel for this model, narrower when
+    // there would be fewer batches than threads. batches are fixed by the realization index
+    // and the thread count, never by the thread that runs them, and each realization keeps
+    // its own stream.
+    let width = opts.lanes.unwrap_or_else(|| {
+        let widest = super::batch::widest(kernel, model);
+        super::batch::width_for(widest, opts.count, pool.current_num_threads())
+    });
+    let width = width.max(1);
     let batch = |b: usize| -> Vec<Outcome> {
         let range = b * width..((b + 1) * width).min(opts.count);
         let len = range.len();
