@@ -273,6 +273,7 @@ impl RowGroups {
 /// the vectors of one pass of [`RowGroups::fused_dots_many`] when not `WIDE`.
 const HALF_TILE: usize = FUSED_TILE / 2;
 
+/// [`RowGroups::fused_dots_many`] compiled with AVX2 and FMA (one group by four vectors).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn fused_dots_avx2(
@@ -285,6 +286,7 @@ unsafe fn fused_dots_avx2(
     m.fused_dots_many::<true, false>(x, count, xt, out)
 }
 
+/// [`RowGroups::fused_dots_many`] compiled with AVX-512 and FMA (two groups by eight vectors).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn fused_dots_avx512(

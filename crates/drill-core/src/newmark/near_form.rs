@@ -745,23 +745,30 @@ mod tests {
         }
     }
 
-    /// damped rotations `r e^{±iθ}` in a skewed basis: a map with a known block form.
-    fn skewed_map(nb: usize) -> Vec<f64> {
-        let m = 2 * nb;
-        let pairs: Vec<[f64; 4]> = (0..nb)
+    /// `nb` damped rotations `r_k e^{±iθ_k}`, `θ_k = angle(k, 0.05 + 0.04 k)`.
+    fn damped_rotations(nb: usize, angle: impl Fn(usize, f64) -> f64) -> Vec<[f64; 4]> {
+        (0..nb)
             .map(|k| {
-                let (r, th) = (0.99 - 0.01 * k as f64, 0.05 + 0.04 * k as f64);
+                let (r, th) = (0.99 - 0.01 * k as f64, angle(k, 0.05 + 0.04 * k as f64));
                 [r * th.cos(), r * th.sin(), -r * th.sin(), r * th.cos()]
             })
-            .collect();
-        let p0 = Mat::<f64>::from_fn(m, m, |i, j| {
+            .collect()
+    }
+
+    /// a well-conditioned, skewed `m × m` basis.
+    fn skew_basis(m: usize) -> Mat<f64> {
+        Mat::<f64>::from_fn(m, m, |i, j| {
             if i == j {
                 1.0
             } else {
                 0.1 * ((3 * i + 5 * j) % 7) as f64 / 7.0
             }
-        });
-        similar(&pairs, &p0)
+        })
+    }
+
+    /// damped rotations in a skewed basis: a map with a known block form.
+    fn skewed_map(nb: usize) -> Vec<f64> {
+        similar(&damped_rotations(nb, |_, th| th), &skew_basis(2 * nb))
     }
 
     /// a reference `T₀` and maps `T = T₀ + E X` (`E = [Δt I; I]`, the change of a Newmark
@@ -819,21 +826,18 @@ mod tests {
     fn the_near_form_of_a_perturbed_map_is_its_block_form() {
         let nb = 6;
         let m = 2 * nb;
-        let pairs: Vec<[f64; 4]> = (0..nb)
-            .map(|k| {
-                let (r, th) = (0.99 - 0.01 * k as f64, 0.05 + 0.04 * k as f64);
-                // blocks 2 and 3 nearly equal: a cluster.
-                let th = if k == 3 { 0.05 + 0.04 * 2.0 + 1e-5 } else { th };
-                [r * th.cos(), r * th.sin(), -r * th.sin(), r * th.cos()]
-            })
-            .collect();
-        let p0 = Mat::<f64>::from_fn(m, m, |i, j| {
-            if i == j {
-                1.0
-            } else {
-                0.1 * ((3 * i + 5 * j) % 7) as f64 / 7.0
-            }
-        });
+        // blocks 2 and 3 nearly equal: a cluster.
+        let pairs = damped_rotations(
+            nb,
+            |k, th| {
+                if k == 3 {
+                    0.05 + 0.04 * 2.0 + 1e-5
+                } else {
+                    th
+                }
+            },
+        );
+        let p0 = skew_basis(m);
         let t0 = similar(&pairs, &p0);
         let near = MapForm::new(t0.clone(), m).unwrap();
         // a perturbation of relative size 1e-3.
