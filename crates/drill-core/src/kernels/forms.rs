@@ -3,7 +3,7 @@
 //! column). each row is summed exactly as [`crate::linalg::dot`] sums it (four partial sums,
 //! the tail, the same order), so the results have the bits of the row-by-row products; the
 //! lanes only run eight such sums side by side (the compiler turns the lane loops into vector
-//! instructions of the kernel the caller is compiled for). [`RowGroups::fused_dots_many`] is
+//! instructions of the kernel the caller is compiled for). [`RowGroups::fused_dots`] is
 //! the exception: one running sum per dot, fused multiply-adds, for forms whose rounding is
 //! free.
 
@@ -174,13 +174,13 @@ fn madd<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
     }
 }
 
-/// the vectors that [`RowGroups::fused_dots_many`] takes through the matrix together.
+/// the vectors that [`RowGroups::fused_dots`] takes through the matrix together.
 pub const FUSED_TILE: usize = 8;
 
 impl RowGroups {
     /// `out[c rows + i] = a_i · x[c cols..(c + 1) cols]` for the `count` vectors, each dot
     /// one running sum over the columns in order, with fused multiply-adds except with the
-    /// portable `kernel`: [`RowGroups::fused_dots_many`] compiled for the kernel (a fused
+    /// portable `kernel`: `fused_dots_many` compiled for the kernel (a fused
     /// multiply-add outside code compiled with FMA is a call to libm's `fma`). the two vector
     /// kernels give the same bits.
     pub fn fused_dots(
@@ -208,9 +208,11 @@ impl RowGroups {
     /// per pass when `WIDE` (32 accumulators: AVX-512's registers), else by one group and
     /// half the tile (8 accumulators: AVX2's 16 registers hold them with the operands). the
     /// order of the sums does not depend on `WIDE`. not the bits of [`RowGroups::dots`]: for
-    /// the forms whose rounding is free. `xt` is working memory.
+    /// the forms whose rounding is free. `xt` is working memory. private: called with
+    /// `FUSED` from code not compiled with FMA, each multiply-add would be a call to libm's
+    /// `fma` ([`RowGroups::fused_dots`] compiles it for the kernel).
     #[inline(always)]
-    pub fn fused_dots_many<const FUSED: bool, const WIDE: bool>(
+    fn fused_dots_many<const FUSED: bool, const WIDE: bool>(
         &self,
         x: &[f64],
         count: usize,
@@ -270,10 +272,10 @@ impl RowGroups {
     }
 }
 
-/// the vectors of one pass of [`RowGroups::fused_dots_many`] when not `WIDE`.
+/// the vectors of one pass of `RowGroups::fused_dots_many` when not `WIDE`.
 const HALF_TILE: usize = FUSED_TILE / 2;
 
-/// [`RowGroups::fused_dots_many`] compiled with AVX2 and FMA (one group by four vectors).
+/// `RowGroups::fused_dots_many` compiled with AVX2 and FMA (one group by four vectors).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn fused_dots_avx2(
@@ -286,7 +288,7 @@ unsafe fn fused_dots_avx2(
     m.fused_dots_many::<true, false>(x, count, xt, out)
 }
 
-/// [`RowGroups::fused_dots_many`] compiled with AVX-512 and FMA (two groups by eight vectors).
+/// `RowGroups::fused_dots_many` compiled with AVX-512 and FMA (two groups by eight vectors).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn fused_dots_avx512(
