@@ -1,16 +1,21 @@
-"""Benchmark of whole runs: the default study, the default envelope, reopening a finished study.
+"""Benchmark of whole runs: the default study, the default envelope, reopening a finished study,
+and the deterministic runs of a study's weight on bit.
 
     python benches/study.py study                  # drillopt optimize, default preset, fresh store
     python benches/study.py study --baseline       # and the same with --threads 1 (same run)
     python benches/study.py envelope [--baseline]  # drillopt envelope, 21 x 21, fresh store
     python benches/study.py reopen DIR             # a finished study: process start to exit
+    python benches/study.py speeds                 # simulate_speeds against simulate, one thread
 
 ``study`` and ``envelope`` print the wall time, where it went (the stages of summary.json /
 envelope.json ``timings_s``) and the peak resident set size of the run (``ru_maxrss`` of a
 child process, so that runs do not add up). ``reopen`` times ``drillopt optimize --out DIR``
 on a finished study (nothing to compute; median of repeats, counted from the process start)
 and the figures alone (``drillopt report DIR`` after deleting them). Every store is fresh (a
-temporary directory unless ``--out`` is given), so nothing is resumed.
+temporary directory unless ``--out`` is given), so nothing is resumed. ``speeds`` times the
+full-order model's deterministic runs at the envelope's 21 speeds and one weight on bit with
+``drillopt.simulate_speeds`` (side by side) and, as the baseline in the same run, one
+``drillopt.simulate`` call per speed (median of interleaved repeats).
 """
 
 from __future__ import annotations
@@ -100,6 +105,30 @@ def bench_reopen(args) -> int:
     return 0
 
 
+def bench_speeds(args) -> int:
+    import drillopt
+    from drillopt import Config
+
+    cfg = Config.default().replace(**{"model.kind": "full"})
+    rpms = [80.0 + 2.0 * i for i in range(args.count)]
+    drillopt.simulate_speeds(rpms[:2], args.wob, cfg)  # warm the model cache's first entries
+    together, alone = [], []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        drillopt.simulate_speeds(rpms, args.wob, cfg)
+        together.append((time.perf_counter() - t0) / len(rpms))
+        t0 = time.perf_counter()
+        for r in rpms:
+            drillopt.simulate(r, args.wob, cfg)
+        alone.append((time.perf_counter() - t0) / len(rpms))
+    a, b = statistics.median(together), statistics.median(alone)
+    print(f"full-order deterministic runs, {len(rpms)} speeds at {args.wob:g} kN, one thread, "
+          f"median of {args.repeat}:")  # fmt: skip
+    print(f"  simulate_speeds: {1e3 * a:.1f} ms per run; simulate, one call per speed: "
+          f"{1e3 * b:.1f} ms per run; ratio {b / a:.2f}")  # fmt: skip
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = ap.add_subparsers(dest="what", required=True)
@@ -112,9 +141,15 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("reopen")
     p.add_argument("dir", type=Path)
     p.add_argument("--repeat", type=int, default=5)
+    p = sub.add_parser("speeds")
+    p.add_argument("--count", type=int, default=21, help="speeds from 80 RPM, 2 RPM apart")
+    p.add_argument("--wob", type=float, default=100.0, help="kN")
+    p.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args(argv)
     if args.what == "reopen":
         return bench_reopen(args)
+    if args.what == "speeds":
+        return bench_speeds(args)
     return bench_run("optimize" if args.what == "study" else "envelope", args)
 
 

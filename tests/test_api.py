@@ -307,6 +307,50 @@ def test_default_reduced_model_within_one_percent(full_point, reduced_point):
 # bad inputs
 
 
+def test_simulate_speeds_gives_the_bits_of_each_run_alone():
+    # eleven speeds: the full-order model runs them side by side (lanes of eight, two, one),
+    # the reduced model one after the other; each speed must be its own run, bit for bit.
+    rpms = [80.0 + 4.0 * i for i in range(11)]
+    for cfg in (full_config().replace(**SHORT), short_config()):
+        together = drillopt.simulate_speeds(rpms, 105.0, cfg)
+        assert len(together) == len(rpms)
+        for rpm, t in zip(rpms, together, strict=True):
+            assert isinstance(t, drillopt.SimulationResult)
+            alone = drillopt.simulate(rpm, 105.0, cfg)
+            assert (t.rpm, t.wob, t.config) == (rpm, 105.0, cfg)
+            for k, v in alone.metrics.items():
+                if k not in UNSTABLE:
+                    assert t.metrics[k] == v, (rpm, k)
+            assert t.history.keys() == alone.history.keys()
+            for k, v in alone.history.items():
+                np.testing.assert_array_equal(t.history[k], v, err_msg=f"{rpm} RPM {k}")
+    assert drillopt.simulate_speeds([], WOB_KN) == []
+
+
+def test_simulate_speeds_errors(monkeypatch):
+    # a failed speed: raised by default (after every run), returned in its place on request.
+    import drillopt.api as api
+
+    good = ({"rate_of_penetration": 1.0, "von_mises_max": 2e8, "stress_amplitude": 1e8,
+             "stress_mean": 1e8}, {"time": np.zeros(1)})  # fmt: skip
+    failed = drillopt.ConvergenceError("Newton did not converge at step 7")
+
+    class Engine:
+        def simulate_speeds(self, params_json, rpms, wob):
+            return [good, failed, good][: len(rpms)]
+
+        def kernel(self):
+            return "fake"
+
+    monkeypatch.setattr(api, "core", lambda: Engine())
+    out = drillopt.simulate_speeds([80.0, 90.0, 100.0], WOB_KN, errors="return")
+    assert out[1] is failed and out[0].metrics["von_mises_max"] == 200.0  # MPa
+    with pytest.raises(drillopt.ConvergenceError, match="step 7"):
+        drillopt.simulate_speeds([80.0, 90.0, 100.0], WOB_KN)
+    with pytest.raises(drillopt.InvalidParameterError, match="errors"):
+        drillopt.simulate_speeds([80.0], WOB_KN, errors="ignore")
+
+
 def test_invalid_parameter_error_is_value_error():
     assert issubclass(drillopt.InvalidParameterError, ValueError)
     assert issubclass(drillopt.InvalidParameterError, drillopt.DrillError)
@@ -335,6 +379,7 @@ def test_bad_operating_point(rpm, wob, names):
     cfg = Config.default()
     raises_fast(lambda: drillopt.simulate(rpm, wob, cfg), *names)
     raises_fast(lambda: drillopt.monte_carlo(rpm, wob, 1000, 0, cfg), *names)
+    raises_fast(lambda: drillopt.simulate_speeds([RPM] * 1000 + [rpm], wob, cfg), *names)
 
 
 @pytest.mark.parametrize(

@@ -11,6 +11,7 @@ Public API (speeds in rev/min, weights on bit in kN)::
 
     import drillopt
     r = drillopt.simulate(rpm=100, wob=100)            # one deterministic run
+    rs = drillopt.simulate_speeds([80, 100, 120], wob=100)   # several speeds, one wob
     mc = drillopt.monte_carlo(rpm=100, wob=100, samples=100, seed=1)
     g = drillopt.se_plus(dim=5, dispersion=0.3, size=1000, seed=0)
 """
@@ -27,6 +28,7 @@ from drillopt.api import (
     check_operating_point,
     monte_carlo,
     simulate,
+    simulate_speeds,
 )
 from drillopt.config import Config
 from drillopt.errors import ConvergenceError, DrillError, InvalidParameterError, NumericalError
@@ -47,6 +49,7 @@ __all__ = [
     "monte_carlo",
     "se_plus",
     "simulate",
+    "simulate_speeds",
     "verify",
 ]
 

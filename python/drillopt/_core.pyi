@@ -30,6 +30,7 @@ __all__ = [
     "se_plus",
     "set_kernel",
     "simulate",
+    "simulate_speeds",
     "static_displacement",
     "validate",
 ]
@@ -100,6 +101,13 @@ def simulate(
     ``time`` (s), ``bit_displacement`` (m, total), ``rate_of_penetration`` (m/s),
     ``bit_speed`` (rad/s), ``weight_on_bit`` (N, the bit force f_bit, negative in compression),
     ``torque_on_bit`` (N m), ``von_mises_stress`` (Pa)."""
+
+def simulate_speeds(
+    params_json: str, rpms: list[float], wob: float
+) -> list[tuple[dict[str, float], dict[str, npt.NDArray[np.float64]]] | DrillError]:
+    """The deterministic runs at each of ``rpms`` (rev/min) with ``wob`` (N), as by ``simulate``
+    (the same bits); the full-order model runs up to eight speeds side by side. Each item is
+    ``(metrics, history)`` or, for a speed whose run failed, its exception (not raised)."""
 
 def static_displacement(params_json: str, wob: float) -> npt.NDArray[np.float64]:
     """The prestressed state u_S (Eq. 22) as an array (nodes, 2) of (u in m, theta in rad)."""

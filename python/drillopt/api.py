@@ -1,4 +1,5 @@
-"""The public simulation API: one deterministic run and a Monte Carlo at one operating point.
+"""The public simulation API: one deterministic run (or the runs at several top speeds) and a
+Monte Carlo at one operating point.
 
 Units of the public API: top speed ``rpm`` in rev/min, weight on bit ``wob`` (the paper's
 initial reaction ``f_c``) in **kN**; metrics as listed in :data:`METRIC_UNITS` (stresses in
@@ -11,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
 
@@ -21,7 +22,7 @@ from drillopt import robust
 from drillopt._json import dumps
 from drillopt._version import VERSION
 from drillopt.config import Config
-from drillopt.errors import InvalidParameterError
+from drillopt.errors import DrillError, InvalidParameterError
 from drillopt.units import (
     HISTORY_LONG_NAMES,
     HISTORY_UNITS,
@@ -46,6 +47,7 @@ __all__ = [
     "monte_carlo",
     "provenance",
     "simulate",
+    "simulate_speeds",
 ]
 
 #: The operating points the engine accepts: ``0 < rpm <= MAX_RPM`` rev/min and
@@ -251,6 +253,68 @@ def simulate(rpm: float, wob: float, config: Config | None = None) -> Simulation
         config=cfg,
         provenance=provenance(engine),
     )
+
+
+def simulate_speeds(
+    rpms: Sequence[float],
+    wob: float,
+    config: Config | None = None,
+    *,
+    errors: str = "raise",
+) -> list[SimulationResult | DrillError]:
+    """The deterministic runs at several top speeds and one weight on bit.
+
+    The results of ``[simulate(rpm, wob, config) for rpm in rpms]``, bit for bit. The
+    full-order model (``model.kind = "full"``) shares its step between the speeds of one
+    weight on bit and runs up to eight of them side by side in one loop (about a third of
+    the time per run with AVX2); a reduced model runs them one after the other.
+
+    Parameters
+    ----------
+    rpms : sequence of float
+        Top speeds, rev/min, each in ``(0, MAX_RPM]``.
+    wob : float
+        Weight on bit f_c, kN.
+    config : Config, optional
+        Default: ``Config.default()``.
+    errors : {"raise", "return"}
+        ``"raise"``: raise the error of the first speed whose run failed (after every run);
+        ``"return"``: put it in that speed's place in the list.
+
+    Returns
+    -------
+    list of SimulationResult (or DrillError with ``errors="return"``), in the order of ``rpms``.
+
+    Raises
+    ------
+    InvalidParameterError
+        Before any computation, for a bad operating point, configuration or ``errors``.
+    """
+    if errors not in ("raise", "return"):
+        raise InvalidParameterError(f"errors: one of 'raise', 'return', got {errors!r}")
+    cfg = _config(config)
+    points = [check_operating_point(rpm, wob) for rpm in rpms]
+    if not points:
+        return []
+    wob_kn = points[0][1]
+    engine = core()
+    prov = provenance(engine)
+    runs = engine.simulate_speeds(cfg.engine_json(), [r for r, _ in points], wob_kn * 1e3)
+    out: list[SimulationResult | DrillError] = []
+    for (rpm_f, _), run in zip(points, runs, strict=True):
+        if isinstance(run, BaseException):
+            if errors == "raise":
+                raise run
+            out.append(run)
+            continue
+        metrics, history = run
+        out.append(
+            SimulationResult(
+                rpm=rpm_f, wob=wob_kn, metrics=_public_metrics(metrics), history=dict(history),
+                config=cfg, provenance=prov,
+            )
+        )  # fmt: skip
+    return out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -232,3 +232,46 @@ def test_dataset_is_self_describing(tmp_path, fake_engine, tight):
     model = list(ds.model.values).index("full")
     assert np.isfinite(ds["mc_rate_of_penetration"].values[model, i, :n]).all()
     assert math.isnan(ds.attrs.get("optimum_robust_J", math.nan)) is False
+
+
+def test_deterministic_runs_of_one_weight_on_bit_go_to_the_engine_together(
+    tmp_path, make_engine, small
+):
+    # an engine with simulate_speeds gets each model's speeds of one weight on bit in one call
+    # (at most executor.DET_SPEEDS), and the study is the one of an engine without it.
+    from drillopt.study import executor
+
+    cfg = small(**{"study.rpm": [80.0 + 2.0 * i for i in range(10)], "study.wob": [100.0, 110.0]})
+    plain = make_engine()
+    run_study(cfg, tmp_path / "a", deterministic_only=True, progress=False)
+    eng = make_engine()
+    groups = []
+
+    def simulate_speeds(rpms, wob, config=None, errors="raise"):
+        groups.append((tuple(rpms), wob, config.model.kind))
+        return [eng.simulate(r, wob, config) for r in rpms]
+
+    eng.simulate_speeds = simulate_speeds
+    run_study(cfg, tmp_path / "b", deterministic_only=True, progress=False)
+    assert sorted((r, w, k) for g, w, k in groups for r in g) == sorted(plain.calls["simulate"])
+    assert all(len(g) <= executor.DET_SPEEDS for g, _, _ in groups)
+    assert len(groups) == 2 * 2 * 2  # 2 models x 2 weights on bit x (8 + 2 speeds)
+    a, b = _summary(tmp_path / "a"), _summary(tmp_path / "b")
+    for s in (a, b):
+        s.pop("timings_s")
+        s.pop("journal_size")
+    assert a == b
+
+
+def test_det_groups():
+    from drillopt.study.executor import DET_SPEEDS, DetJob, det_groups
+
+    jobs = [DetJob((r, w), m, "{}") for m in ("full", "reduced") for w in (100.0, 105.0)
+            for r in range(11)]  # fmt: skip
+    jobs.append(DetJob((3.0, 100.0), "full", '{"other": 1}'))
+    groups = det_groups(jobs)
+    assert sorted(id(j) for g in groups for j in g) == sorted(id(j) for j in jobs)
+    for g in groups:
+        assert len(g) <= DET_SPEEDS
+        assert len({(j.model, j.cfg_json, j.key[1]) for j in g}) == 1
+    assert [len(g) for g in groups] == [8, 3] * 4 + [1]

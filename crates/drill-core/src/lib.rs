@@ -43,7 +43,7 @@ pub mod uncertainty;
 pub use error::{DrillError, Result};
 pub use params::Params;
 pub use response::{Metrics, Record, Simulation};
-pub use run::{run_monte_carlo, simulate, McOptions, McOutput};
+pub use run::{run_monte_carlo, simulate, simulate_speeds, McOptions, McOutput};
 
 /// top speed in rad/s from revolutions per minute: `Ω = 2π ω_RPM / 60`.
 pub fn rpm_to_rad_s(rpm: f64) -> f64 {

@@ -127,7 +127,7 @@ impl TriSym {
 }
 
 /// `L D Lᵀ` factor of a symmetric tridiagonal matrix (unit lower bidiagonal `L`).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct TriLdl {
     /// the subdiagonal of `L` and the inverse of `D`.
     pub l: Vec<f64>,

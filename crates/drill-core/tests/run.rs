@@ -5,12 +5,13 @@ mod common;
 
 use std::sync::atomic::{AtomicBool, AtomicUsize};
 
-use common::{default, mc, mc_with, paper, short, strip};
+use common::{default, full, mc, mc_with, paper, short, strip};
 use drill_core::kernels::Kernel;
 use drill_core::modal::DynamicModel;
+use drill_core::params::{Basis, ModelKind};
 use drill_core::run::run;
 use drill_core::uncertainty::Germs;
-use drill_core::{run_monte_carlo, simulate, McOptions, Record};
+use drill_core::{run_monte_carlo, simulate, simulate_speeds, McOptions, Record};
 
 #[test]
 fn monte_carlo_is_reproducible_and_thread_independent() {
@@ -51,7 +52,8 @@ fn zero_dispersions_reproduce_the_deterministic_run_exactly() {
 
 #[test]
 fn batches_give_the_bits_of_single_runs() {
-    // all germs random, and the random law alone (mean matrices); two kept bit-speed
+    // all germs random, and the random law alone (mean matrices, reduced and full-order
+    // models); two kept bit-speed
     // histories; nine realizations (batches of the widest width and one alone, on two
     // threads), with every width a model may get.
     let all = short(paper());
@@ -59,7 +61,10 @@ fn batches_give_the_bits_of_single_runs() {
     law_only.uncertainty.mass = 0.0;
     law_only.uncertainty.damping = 0.0;
     law_only.uncertainty.stiffness = 0.0;
-    for p in [all, law_only] {
+    // and the full-order model (the random law only: its lanes share one system).
+    let mut full_law = law_only.clone();
+    full_law.model.kind = ModelKind::Full;
+    for p in [all, law_only, full_law] {
         let run = |batch: bool, lanes: Option<usize>| {
             let mut opts = McOptions::new(0, 9, 11, Some(2));
             opts.keep_bit_speed = 2;
@@ -79,6 +84,44 @@ fn batches_give_the_bits_of_single_runs() {
             assert_eq!(batched.bit_speed.len(), 2);
         }
     }
+}
+
+#[test]
+fn speeds_side_by_side_give_the_bits_of_each_run_alone() {
+    // eleven speeds of the full-order model in both bases (a group of eight lanes, one of two,
+    // one alone), with the histories; a speed out of range fails alone (its group then runs
+    // one speed at a time); a reduced model runs its speeds one after the other.
+    let rpms = [
+        80.0, 84.0, 88.0, 92.0, 96.0, 100.0, 104.0, 108.0, 112.0, 116.0, 120.0,
+    ];
+    for p in [full(Basis::ClampedTop), full(Basis::FreeFree), paper()] {
+        let p = short(p);
+        let together = simulate_speeds(&p, &rpms, 105e3, Record::All);
+        assert_eq!(together.len(), rpms.len());
+        for (rpm, t) in rpms.iter().zip(&together) {
+            let alone = simulate(&p, *rpm, 105e3, Record::All).unwrap();
+            let t = t.as_ref().unwrap();
+            assert_eq!(strip(t.metrics), strip(alone.metrics), "{rpm} RPM");
+            assert_eq!(t.history, alone.history, "{rpm} RPM");
+        }
+        // a group's lanes share its wall time (each gets its share): the full-order model's
+        // first eight speeds ran together, the reduced model's one by one.
+        let walls: Vec<f64> = together[..8]
+            .iter()
+            .map(|t| t.as_ref().unwrap().metrics.wall_time_s)
+            .collect();
+        let shared = walls.iter().all(|w| *w == walls[0]);
+        assert_eq!(shared, p.model.kind == ModelKind::Full, "{walls:?}");
+        let mut bad = rpms;
+        bad[1] = -5.0;
+        let with_bad = simulate_speeds(&p, &bad, 105e3, Record::Nothing);
+        assert!(with_bad[1].is_err(), "a negative speed must fail");
+        for i in [0, 2, 9, 10] {
+            let m = with_bad[i].as_ref().unwrap().metrics;
+            assert_eq!(strip(m), strip(together[i].as_ref().unwrap().metrics));
+        }
+    }
+    assert!(simulate_speeds(&paper(), &[], 100e3, Record::Nothing).is_empty());
 }
 
 #[test]

@@ -25,6 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(params::preset_json, m)?)?;
     m.add_function(wrap_pyfunction!(params::validate, m)?)?;
     m.add_function(wrap_pyfunction!(simulate::simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate::simulate_speeds, m)?)?;
     m.add_function(wrap_pyfunction!(monte_carlo::monte_carlo, m)?)?;
     m.add_function(wrap_pyfunction!(uncertainty::se_plus, m)?)?;
     m.add_function(wrap_pyfunction!(modal::modes, m)?)?;

@@ -1,9 +1,9 @@
 //! one deterministic run (core: `drill_core::run::simulate`).
 
-use drill_core::{Metrics, Record};
+use drill_core::{Metrics, Record, Simulation};
 use numpy::IntoPyArray;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::to_py;
 use crate::params::parse;
@@ -36,6 +36,11 @@ pub fn simulate<'py>(
     let sim = py
         .detach(|| drill_core::simulate(&params, rpm, wob, Record::All))
         .map_err(to_py)?;
+    result(py, sim)
+}
+
+/// `(metrics, history)` of a run as Python dicts (the history's arrays moved, not copied).
+fn result(py: Python<'_>, sim: Simulation) -> PyResult<(Bound<'_, PyDict>, Bound<'_, PyDict>)> {
     let h = sim.history;
     let hist = PyDict::new(py);
     for (name, series) in [
@@ -50,4 +55,28 @@ pub fn simulate<'py>(
         hist.set_item(name, series.into_pyarray(py))?;
     }
     Ok((metrics_dict(py, &sim.metrics)?, hist))
+}
+
+/// simulate_speeds(params_json: str, rpms: list[float], wob: float) -> list[tuple[dict[str, float], dict[str, npt.NDArray[np.float64]]] | DrillError]
+///
+/// The deterministic runs at each of ``rpms`` (rev/min) with ``wob`` (N), as by ``simulate``
+/// (the same bits); the full-order model runs up to eight speeds side by side. Each item is
+/// ``(metrics, history)`` or, for a speed whose run failed, its exception (not raised).
+#[pyfunction]
+pub fn simulate_speeds<'py>(
+    py: Python<'py>,
+    params_json: &str,
+    rpms: Vec<f64>,
+    wob: f64,
+) -> PyResult<Bound<'py, PyList>> {
+    let params = parse(params_json)?;
+    let runs = py.detach(|| drill_core::simulate_speeds(&params, &rpms, wob, Record::All));
+    let out = PyList::empty(py);
+    for run in runs {
+        match run {
+            Ok(sim) => out.append(result(py, sim)?)?,
+            Err(e) => out.append(to_py(e).into_value(py))?,
+        }
+    }
+    Ok(out)
 }

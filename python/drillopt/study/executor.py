@@ -10,6 +10,7 @@ soon as it is complete, so that the runner can journal it at once.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import importlib
 import json
 import sys
@@ -31,6 +32,8 @@ __all__ = [
     "DetJob",
     "LocalExecutor",
     "McJob",
+    "det_groups",
+    "det_speeds_task",
     "det_task",
     "engine_kernel",
     "mc_task",
@@ -106,24 +109,66 @@ class McJob:
     count: int
 
 
+@functools.lru_cache(maxsize=32)
 def _as_config(cfg_json: str):
+    """The (frozen) configuration of a job, parsed once per configuration: a study's jobs
+    share a few (about 4 ms each to parse)."""
     from drillopt.config import Config
 
     return Config.from_dict(json.loads(cfg_json))
+
+
+def _det_out(res: Any, kernel: str) -> dict[str, Any]:
+    """A deterministic job's result from a run's ``SimulationResult`` or its error."""
+    out: dict[str, Any] = {"metrics": None, "error": None, "kernel": kernel}
+    if isinstance(res, ArithmeticError):  # ConvergenceError / NumericalError
+        out["error"] = f"{type(res).__name__}: {res}"
+    elif isinstance(res, BaseException):
+        raise res
+    else:
+        out["metrics"] = {k: float(v) for k, v in res.metrics.items()}
+    return out
 
 
 def det_task(cfg_json: str, rpm: float, wob: float) -> dict[str, Any]:
     """The deterministic run at ``(rpm, wob)`` (RPM, kN): ``{"metrics": {...} | None,
     "error": str | None, "kernel": str}``; a ConvergenceError or NumericalError is recorded,
     not raised (a failed run makes the point infeasible, SPEC 6)."""
+    return det_speeds_task(cfg_json, [rpm], wob)[0]
+
+
+def det_speeds_task(cfg_json: str, rpms: Sequence[float], wob: float) -> list[dict[str, Any]]:
+    """:func:`det_task` at each of ``rpms`` with one ``wob``, in one call of the engine's
+    ``simulate_speeds`` (the full-order model runs the speeds side by side, the same bits)
+    when it has one."""
     config = _as_config(cfg_json)
-    out: dict[str, Any] = {"metrics": None, "error": None, "kernel": engine_kernel()}
-    try:
-        res = _engine().simulate(rpm=float(rpm), wob=float(wob), config=config)
-        out["metrics"] = {k: float(v) for k, v in res.metrics.items()}
-    except ArithmeticError as exc:  # ConvergenceError / NumericalError
-        out["error"] = f"{type(exc).__name__}: {exc}"
+    kernel = engine_kernel()
+    engine = _engine()
+    many = getattr(engine, "simulate_speeds", None)
+    if many is not None:
+        runs = many([float(r) for r in rpms], float(wob), config, errors="return")
+        return [_det_out(res, kernel) for res in runs]
+    out = []
+    for rpm in rpms:
+        try:
+            res: Any = engine.simulate(rpm=float(rpm), wob=float(wob), config=config)
+        except ArithmeticError as exc:
+            res = exc
+        out.append(_det_out(res, kernel))
     return out
+
+
+#: Speeds of one deterministic task (the eight lanes of the full-order model's batch).
+DET_SPEEDS = 8
+
+
+def det_groups(jobs: Sequence[DetJob]) -> list[list[DetJob]]:
+    """``jobs`` in groups of at most :data:`DET_SPEEDS` with the same model, configuration and
+    weight on bit (one engine call each), the groups in the order of their first job."""
+    by: dict[tuple[str, str, float], list[DetJob]] = {}
+    for j in jobs:
+        by.setdefault((j.model, j.cfg_json, j.key[1]), []).append(j)
+    return [g[i : i + DET_SPEEDS] for g in by.values() for i in range(0, len(g), DET_SPEEDS)]
 
 
 def mc_task(
@@ -217,10 +262,16 @@ class LocalExecutor:
         self.show = show
 
     def deterministic(self, jobs: Sequence[DetJob]) -> Iterator[tuple[DetJob, dict[str, Any]]]:
-        if not jobs:
+        groups = det_groups(jobs)
+        if not groups:
             return
-        workers = max(1, min(len(jobs), self.threads or usable_cores()))
-        yield from _side_by_side(lambda j: det_task(j.cfg_json, j.key[0], j.key[1]), jobs, workers)
+        workers = max(1, min(len(groups), self.threads or usable_cores()))
+
+        def task(g: list[DetJob]) -> list[dict[str, Any]]:
+            return det_speeds_task(g[0].cfg_json, [j.key[0] for j in g], g[0].key[1])
+
+        for group, raws in _side_by_side(task, groups, workers):
+            yield from zip(group, raws, strict=True)
 
     def monte_carlo(self, jobs: Sequence[McJob]) -> Iterator[tuple[McJob, dict[str, Any]]]:
         cores = self.threads or usable_cores()
@@ -286,8 +337,8 @@ def _worker_threads() -> int:
     return max(1, usable_cores() // max(1, nthreads))
 
 
-def _dask_det(cfg_json: str, rpm: float, wob: float) -> dict[str, Any]:
-    return det_task(cfg_json, rpm, wob)
+def _dask_det(cfg_json: str, rpms: list[float], wob: float) -> list[dict[str, Any]]:
+    return det_speeds_task(cfg_json, rpms, wob)
 
 
 def _dask_mc(cfg_json, rpm, wob, seed, first, count, threads) -> dict[str, Any]:
@@ -416,15 +467,18 @@ class DaskExecutor:
                 self.client.cancel(list(futures))
 
     def deterministic(self, jobs: Sequence[DetJob]):
+        groups = det_groups(jobs)
         subs = []
-        for n, j in enumerate(jobs):
+        for n, g in enumerate(groups):
+            rpms = [j.key[0] for j in g]
+            key = self._key("det", g[0]) + "".join(f"-{r:.12g}" for r in rpms[1:])
             f = self.client.submit(
-                _dask_det, j.cfg_json, j.key[0], j.key[1], key=self._key("det", j),
-                retries=DASK_RETRIES, priority=len(jobs) - n,
+                _dask_det, g[0].cfg_json, rpms, g[0].key[1], key=key,
+                retries=DASK_RETRIES, priority=len(groups) - n,
             )  # fmt: skip
             subs.append((f, n, None))
-        for job, parts in self._run(subs, dict.fromkeys(range(len(jobs)), 1), list(jobs)):
-            yield job, parts[0]
+        for group, parts in self._run(subs, dict.fromkeys(range(len(groups)), 1), groups):
+            yield from zip(group, parts[0], strict=True)
 
     def monte_carlo(self, jobs: Sequence[McJob]):
         subs, total = [], {}

@@ -65,7 +65,7 @@ pub fn coupling<L: LinearSystem>(sys: &L, obs: &Observations, dt: f64) -> [[f64;
 
 /// the rows observed at every step: the bit DOFs and the strain `u'` and twist `θ'` of the
 /// stress element (finite differences over the element, 1/m).
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct OutputRows {
     pub bit_u: Row,
     pub bit_theta: Row,

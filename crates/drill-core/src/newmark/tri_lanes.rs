@@ -48,6 +48,9 @@ pub struct TriBatch<'a, R, const N: usize> {
     finite: Mask,
     /// `q_{n+1}` of the checkpoints kept for the tracker.
     staged: Staged<N>,
+    /// with several lanes, the DOFs whose `q_{n+1}` is stored at every step (those of the
+    /// output rows).
+    keep: Vec<bool>,
 }
 
 /// `x ← L⁻¹ x`, the forward sweeps of the two fields side by side (one recurrence each, its
@@ -154,6 +157,14 @@ impl<'a, R: Pack<N>, const N: usize> TriBatch<'a, R, N> {
             phase: 0,
             finite: R::ALL,
             staged: Staged::new(n),
+            keep: {
+                let r = drives[0].rows;
+                let mut keep = vec![false; n];
+                for &i in [&r.bit_u, &r.strain, &r.twist].iter().flat_map(|r| &r.idx) {
+                    keep[i] = true;
+                }
+                keep
+            },
         };
         if N > 1 {
             // the first step's predictor, residual and forward sweep.
@@ -275,91 +286,59 @@ impl<'a, R: Pack<N>, const N: usize> TriBatch<'a, R, N> {
     /// then the predictor of the next step, its residual and its forward sweep (into `al`);
     /// with `check`, the lanes whose `q_{n+1}`, `v_{n+1}` are finite. the operations of each
     /// DOF are those of the one-lane passes.
+    ///
+    /// with several lanes the state is `q̃`, `ṽ` and `al`: `a_{n+1}` is not stored, and
+    /// `q_{n+1}` only where it is read (the DOFs of the output rows; every DOF at a check,
+    /// whose steps include those the tracker stages): each lane's arrays are larger than the
+    /// L1 cache, so every store is traffic to L2.
     #[inline(always)]
     fn fused(&mut self, forces: Option<[R; 2]>, check: bool) {
-        let c = R::splat;
-        let (dt, hdt, qdt) = (
-            c(self.dt),
-            c(0.5 * self.dt),
-            c(NEWMARK_BETA * self.dt * self.dt),
-        );
+        let zero = R::splat(0.0);
+        let finite = match (forces, check) {
+            (None, _) => self.fused_with::<false, false>([zero; 2]),
+            (Some(f), false) => self.fused_with::<true, false>(f),
+            (Some(f), true) => self.fused_with::<true, true>(f),
+        };
+        if check {
+            self.finite = finite;
+        }
+    }
+
+    /// [`Self::fused`] with `FORCES` (the end of a step first) and `CHECK` fixed at compile
+    /// time: the loops over the DOFs have no branch on them.
+    #[inline(always)]
+    fn fused_with<const FORCES: bool, const CHECK: bool>(&mut self, forces: [R; 2]) -> Mask {
         let sys = self.sys;
         let mut finite = R::ALL;
         for (field, b) in sys.blocks.iter().enumerate() {
             let range = b.offset..b.offset + b.m.len();
             let len = range.len();
-            let q = &mut self.q[range.clone()];
-            let v = &self.v[range.clone()][..len];
-            let a = &mut self.a[range.clone()][..len];
-            let al = &mut self.al[range.clone()][..len];
-            let qp = &mut self.qp[range.clone()][..len];
-            let vp = &mut self.vp[range.clone()][..len];
-            let load = &self.load[range.clone()][..len];
-            let (g0, g1) = (
-                &sys.g[0][range.clone()][..len],
-                &sys.g[1][range.clone()][..len],
-            );
-            let z = &sys.z[range][..len];
-            let (cd, kd) = (&b.c.diag[..len], &b.k.diag[..len]);
-            let (co, ko, l) = (&b.c.off[..len - 1], &b.k.off[..len - 1], &b.s.l[..len - 1]);
-            let proj = (field == 1 && sys.top.is_some()).then_some(self.proj);
-            // q̃, ṽ of the next step at DOFs k - 1, k (the residual of DOF k is computed once
-            // k + 1 is known) and the forward sweep at k - 1.
-            let zero = c(0.0);
-            let (mut qb, mut vb, mut q0, mut v0, mut x) = (zero, zero, zero, zero, zero);
-            for i in 0..len {
-                R::pack_loop();
-                let (qi, vi, ai) = match forces {
-                    Some([force, torque]) => {
-                        let ali = match proj {
-                            Some(s) => al[i] - c(z[i]) * s,
-                            None => al[i],
-                        };
-                        let ai = ali + c(g0[i]) * force + c(g1[i]) * torque;
-                        let qi = qp[i] + qdt * ai;
-                        let vi = vp[i] + hdt * ai;
-                        if check {
-                            finite &= qi.finite() & vi.finite();
-                        }
-                        q[i] = qi;
-                        a[i] = ai;
-                        (qi, vi, ai)
-                    }
-                    None => (q[i], v[i], a[i]),
-                };
-                let (q1, v1) = (qi + dt * vi + qdt * ai, vi + hdt * ai);
-                qp[i] = q1;
-                vp[i] = v1;
-                if i > 0 {
-                    // the residual and forward sweep of DOF j = i - 1.
-                    let j = i - 1;
-                    let own = c(cd[j]) * v0 + c(kd[j]) * q0;
-                    let above = c(co[j]) * v1 + c(ko[j]) * q1;
-                    let s = if j > 0 {
-                        (own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)) + above
-                    } else {
-                        own + above
-                    };
-                    let r = load[j] - s;
-                    x = if j > 0 { r - c(l[j - 1]) * x } else { r };
-                    al[j] = x;
-                }
-                (qb, vb, q0, v0) = (q0, v0, q1, v1);
-            }
-            // the last DOF.
-            let j = len - 1;
-            let own = c(cd[j]) * v0 + c(kd[j]) * q0;
-            let s = if j > 0 {
-                own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)
-            } else {
-                own
+            let pass = Pass {
+                q: &mut self.q[range.clone()][..len],
+                v: &self.v[range.clone()][..len],
+                a: &self.a[range.clone()][..len],
+                al: &mut self.al[range.clone()][..len],
+                qp: &mut self.qp[range.clone()][..len],
+                vp: &mut self.vp[range.clone()][..len],
+                load: &self.load[range.clone()][..len],
+                keep: &self.keep[range.clone()][..len],
+                g0: &sys.g[0][range.clone()][..len],
+                g1: &sys.g[1][range.clone()][..len],
+                z: &sys.z[range][..len],
+                cd: &b.c.diag[..len],
+                kd: &b.k.diag[..len],
+                co: &b.c.off[..len - 1],
+                ko: &b.k.off[..len - 1],
+                l: &b.s.l[..len - 1],
             };
-            let r = load[j] - s;
-            al[j] = if j > 0 { r - c(l[j - 1]) * x } else { r };
+            let step = (self.dt, forces, self.proj);
+            finite &= if field == 1 && sys.top.is_some() {
+                pass.run::<N, FORCES, CHECK, true>(step)
+            } else {
+                pass.run::<N, FORCES, CHECK, false>(step)
+            };
         }
-        if check {
-            self.finite = finite;
-        }
+        finite
     }
 
     /// several lanes: the backward sweeps, the projection onto the top constraint (kept in
@@ -428,6 +407,11 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
             sparse_dot(&r.twist, |i| q[i]),
         ];
         if stage {
+            // (a staged step is a check, where every `q_{n+1}` is stored.)
+            debug_assert!(
+                N == 1 || self.phase == 0,
+                "a staged step that is not a check"
+            );
             for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
                 for (oi, qi) in self.staged.next(l).iter_mut().zip(&self.q) {
                     *oi = qi.lane(l);
@@ -453,5 +437,114 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for TriBatch<'_, R, N> {
         } else {
             self.q.iter().chain(&self.v).all(|x| x.lane(l).is_finite())
         }
+    }
+}
+
+/// one field's arrays in the fused pass of [`TriBatch`] (several lanes), one slice each of
+/// the field's length.
+struct Pass<'p, R> {
+    q: &'p mut [R],
+    v: &'p [R],
+    a: &'p [R],
+    al: &'p mut [R],
+    qp: &'p mut [R],
+    vp: &'p mut [R],
+    load: &'p [R],
+    keep: &'p [bool],
+    g0: &'p [f64],
+    g1: &'p [f64],
+    z: &'p [f64],
+    cd: &'p [f64],
+    kd: &'p [f64],
+    co: &'p [f64],
+    ko: &'p [f64],
+    l: &'p [f64],
+}
+
+impl<R: Real> Pass<'_, R> {
+    /// the fused pass over the field (see [`TriBatch::fused`]) with `(dt, [force, torque],
+    /// s)`, `s` the projection onto the top constraint (with `PROJ`); the lanes found finite
+    /// (with `CHECK`).
+    #[inline(always)]
+    fn run<const N: usize, const FORCES: bool, const CHECK: bool, const PROJ: bool>(
+        self,
+        (dt, [force, torque], s): (f64, [R; 2], R),
+    ) -> Mask
+    where
+        R: Pack<N>,
+    {
+        let c = R::splat;
+        let (dt, hdt, qdt) = (c(dt), c(0.5 * dt), c(NEWMARK_BETA * dt * dt));
+        let Self {
+            q,
+            v,
+            a,
+            al,
+            qp,
+            vp,
+            load,
+            keep,
+            g0,
+            g1,
+            z,
+            cd,
+            kd,
+            co,
+            ko,
+            l,
+        } = self;
+        let len = q.len();
+        let mut finite = R::ALL;
+        // q̃, ṽ of the next step at DOFs k - 1, k (the residual of DOF k is computed once
+        // k + 1 is known) and the forward sweep at k - 1.
+        let zero = c(0.0);
+        let (mut qb, mut vb, mut q0, mut v0, mut x) = (zero, zero, zero, zero, zero);
+        for i in 0..len {
+            R::pack_loop();
+            let (qi, vi, ai) = if FORCES {
+                let ali = if PROJ { al[i] - c(z[i]) * s } else { al[i] };
+                let ai = ali + c(g0[i]) * force + c(g1[i]) * torque;
+                let qi = qp[i] + qdt * ai;
+                let vi = vp[i] + hdt * ai;
+                if CHECK {
+                    finite &= qi.finite() & vi.finite();
+                }
+                if CHECK || keep[i] {
+                    q[i] = qi;
+                }
+                (qi, vi, ai)
+            } else {
+                (q[i], v[i], a[i])
+            };
+            let (q1, v1) = (qi + dt * vi + qdt * ai, vi + hdt * ai);
+            qp[i] = q1;
+            vp[i] = v1;
+            if i > 0 {
+                // the residual and forward sweep of DOF j = i - 1.
+                let j = i - 1;
+                let own = c(cd[j]) * v0 + c(kd[j]) * q0;
+                let above = c(co[j]) * v1 + c(ko[j]) * q1;
+                let s = if j > 0 {
+                    (own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)) + above
+                } else {
+                    own + above
+                };
+                let r = load[j] - s;
+                x = if j > 0 { r - c(l[j - 1]) * x } else { r };
+                al[j] = x;
+            }
+            (qb, vb, q0, v0) = (q0, v0, q1, v1);
+        }
+        // the last DOF.
+        let j = len - 1;
+        let own = c(cd[j]) * v0 + c(kd[j]) * q0;
+        let s = if j > 0 {
+            own + (c(co[j - 1]) * vb + c(ko[j - 1]) * qb)
+        } else {
+            own
+        };
+        let r = load[j] - s;
+        al[j] = if j > 0 { r - c(l[j - 1]) * x } else { r };
+        finite
     }
 }

@@ -8,7 +8,7 @@ use crate::linalg::{TriLdl, TriSym};
 use crate::modal::{Observations, Row};
 
 /// one field of the full-order model with its factorised step and mass matrices.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub(super) struct TriBlock {
     pub(super) offset: usize,
     pub(super) m: TriSym,
@@ -90,6 +90,32 @@ impl TriSystem {
         };
         sys.g = [col(&obs.bit_u, &sys), col(&obs.bit_theta, &sys)];
         Ok(sys)
+    }
+
+    /// whether `self` and `other` have the same step (everything but the constant load, which
+    /// [`super::TriBatch`] takes for each lane): runs at several top speeds can then share it.
+    pub fn same_step(&self, other: &Self) -> bool {
+        let Self {
+            n,
+            blocks,
+            load: _,
+            top,
+            z,
+            bz,
+            zm,
+            bzm,
+            bq,
+            g,
+        } = self;
+        *n == other.n
+            && *blocks == other.blocks
+            && *top == other.top
+            && *z == other.z
+            && bz.to_bits() == other.bz.to_bits()
+            && *zm == other.zm
+            && bzm.to_bits() == other.bzm.to_bits()
+            && bq.to_bits() == other.bq.to_bits()
+            && *g == other.g
     }
 
     /// `x ← S⁻¹ x` (or `M⁻¹ x`), field by field.

@@ -66,6 +66,20 @@ pub fn width_for(widest: usize, count: usize, threads: usize) -> usize {
     lanes
 }
 
+/// the lanes of the next group of a batch of `rest` runs at most `widest` wide: eight, four,
+/// two or one.
+pub(crate) fn next_group(rest: usize, widest: usize) -> usize {
+    if rest >= 8 && widest >= 8 {
+        8
+    } else if rest >= BATCH && widest >= BATCH {
+        BATCH
+    } else if rest >= 2 && widest >= 2 {
+        2
+    } else {
+        1
+    }
+}
+
 /// integrates the realizations of `model` with each of `germs` (recording `records`), in
 /// groups of [`widest`] (then four, two) in the lanes of one loop when every one of them
 /// takes the spectral step and the random law is on in all or in none of a group; one after
@@ -99,16 +113,7 @@ pub(crate) fn run_batch_with(
     let mut out = Vec::with_capacity(germs.len());
     let mut i = 0;
     while i < germs.len() {
-        let rest = germs.len() - i;
-        let n = if rest >= 8 && widest >= 8 {
-            8
-        } else if rest >= BATCH && widest >= BATCH {
-            BATCH
-        } else if rest >= 2 && widest >= 2 {
-            2
-        } else {
-            1
-        };
+        let n = next_group(germs.len() - i, widest);
         let (g, r) = (&germs[i..i + n], &records[i..i + n]);
         let together = match n {
             8 => group::<Lanes<8>, 8>(params, model, g, r, cancel, kernel).map(Vec::from),

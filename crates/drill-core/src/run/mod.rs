@@ -1,5 +1,6 @@
-//! runs of the model: one realization ([`simulate`], [`run`]), a batch of realizations
-//! integrated together ([`run_batch`]) and the Monte Carlo ([`montecarlo`]), all through the
+//! runs of the model: one realization ([`simulate`], [`run`]), the deterministic runs at
+//! several speeds together ([`simulate_speeds`]), a batch of realizations integrated
+//! together ([`run_batch`]) and the Monte Carlo ([`montecarlo`]), all through the
 //! one time loop of [`time_loop`].
 //!
 //! a run starts from the rigid motion (SPEC 3), takes the spectral step of a reduced model
@@ -10,6 +11,7 @@ pub mod batch;
 pub mod cache;
 pub mod montecarlo;
 pub(crate) mod setup;
+pub mod speeds;
 pub(crate) mod time_loop;
 
 use std::sync::atomic::AtomicBool;
@@ -17,6 +19,7 @@ use std::sync::atomic::AtomicBool;
 pub use batch::{run_batch, widest, width_for, BATCH, L1_BUDGET};
 pub use montecarlo::{run_monte_carlo, McOptions, McOutput};
 pub(crate) use setup::{Run, Start};
+pub use speeds::simulate_speeds;
 
 use crate::bitrock::BitRock;
 use crate::error::Result;
