@@ -349,6 +349,10 @@ def test_simulate_speeds_errors(monkeypatch):
         drillopt.simulate_speeds([80.0, 90.0, 100.0], WOB_KN)
     with pytest.raises(drillopt.InvalidParameterError, match="errors"):
         drillopt.simulate_speeds([80.0], WOB_KN, errors="ignore")
+    for bad in (100.0, "100", None):
+        with pytest.raises(drillopt.InvalidParameterError, match="rpms: must be a sequence"):
+            drillopt.simulate_speeds(bad, WOB_KN)
+    assert len(drillopt.simulate_speeds(np.array([80.0, 90.0]), WOB_KN, errors="return")) == 2
 
 
 def test_invalid_parameter_error_is_value_error():

@@ -292,6 +292,10 @@ def simulate_speeds(
     """
     if errors not in ("raise", "return"):
         raise InvalidParameterError(f"errors: one of 'raise', 'return', got {errors!r}")
+    if isinstance(rpms, (str, bytes)) or not isinstance(rpms, Sequence | np.ndarray):
+        raise InvalidParameterError(
+            f"rpms: must be a sequence of top speeds in rev/min, got {type(rpms).__name__}"
+        )
     cfg = _config(config)
     points = [check_operating_point(rpm, wob) for rpm in rpms]
     if not points:
@@ -303,7 +307,7 @@ def simulate_speeds(
     out: list[SimulationResult | DrillError] = []
     for (rpm_f, _), run in zip(points, runs, strict=True):
         if isinstance(run, BaseException):
-            if errors == "raise":
+            if errors == "raise" or not isinstance(run, DrillError):  # e.g. KeyboardInterrupt
                 raise run
             out.append(run)
             continue

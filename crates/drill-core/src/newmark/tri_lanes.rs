@@ -9,7 +9,7 @@
 //!   field) side by side;
 //! - several lanes: one vector operation per DOF and lane set, in two passes per step (the
 //!   backward sweep; then the end of the step fused with the next one's predictor, residual
-//!   and forward sweep), the state kept as the predictor `(q̃, ṽ)` and `a`.
+//!   and forward sweep), the state kept as the predictor `(q̃, ṽ)` and `al`.
 
 use super::{
     Batch, Drive, NormBuffers, OutputRows, Schedule, Staged, State, TriSystem, NEWMARK_BETA,
@@ -27,8 +27,9 @@ pub struct TriBatch<'a, R, const N: usize> {
     omega_top: R,
     speed_offset: R,
     dt: f64,
-    /// `q_{n+1}` (every lane count) and `v_{n+1}`, `a_{n+1}`; with several lanes `v` is the
-    /// start only (the state is `q̃`, `ṽ` and `a`).
+    /// `q_{n+1}`, `v_{n+1}`, `a_{n+1}`; with several lanes `v` and `a` are the start only (the
+    /// state is `q̃`, `ṽ` and `al`) and `q_{n+1}` is current at the output rows' DOFs, and at
+    /// every DOF after a check (see [`TriBatch::fused`]).
     q: Vec<R>,
     v: Vec<R>,
     a: Vec<R>,
