@@ -266,8 +266,8 @@ def simulate_speeds(
 
     The results of ``[simulate(rpm, wob, config) for rpm in rpms]``, bit for bit. The
     full-order model (``model.kind = "full"``) shares its step between the speeds of one
-    weight on bit and runs up to eight of them side by side in one loop (about a third of
-    the time per run with AVX2); a reduced model runs them one after the other.
+    weight on bit and runs up to eight of them side by side in one loop (with AVX2 about half
+    the time per run of a run alone); a reduced model runs them one after the other.
 
     Parameters
     ----------

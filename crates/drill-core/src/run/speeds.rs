@@ -24,9 +24,9 @@ use crate::params::Params;
 
 /// the deterministic run at each of `rpms` (rev/min) with `f_c = wob` (N): the results of
 /// [`simulate`] at each speed, in order, with the same bits. the full-order model runs its
-/// speeds in groups of up to eight lanes of one loop (about a third of the time of a run
-/// alone per speed with AVX2); a reduced model, or speeds whose steps differ, run one after
-/// the other. a speed that fails does not stop the others.
+/// speeds in groups of up to eight lanes of one loop (with AVX2, eight speeds in about half
+/// the time per speed of a run alone: 60 against 125 ms); a reduced model, or speeds whose
+/// steps differ, run one after the other. a speed that fails does not stop the others.
 pub fn simulate_speeds(
     params: &Params,
     rpms: &[f64],
