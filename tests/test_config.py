@@ -88,6 +88,7 @@ ARCHITECTURE_VALUES = {
         "max_samples": 200,
         "refine": 2,
         "refine_robust": 1,
+        "refine_robust_speeds": "best",
         "futility": True,
     },
 }

@@ -49,6 +49,7 @@ ModelKind = Literal["reduced", "full"]
 Escalation = Literal["none", "optimum", "all"]
 Basis = Literal["free-free", "clamped-top"]
 CycleCount = Literal["crossings", "revolutions", "rainflow"]
+RefineSpeeds = Literal["best", "all"]
 
 #: Integers the engine takes are unsigned 64-bit.
 _INT_LIMIT = 2**64
@@ -540,6 +541,11 @@ class EnvelopeConfig(Section):
         bracketing points (deterministic runs only: cheap).
     refine_robust : int
         The same for the robust frontier (each new point is a Monte Carlo, often escalated).
+    refine_robust_speeds : {"best", "all"}
+        Where the robust frontier is bisected: ``"best"`` at the speeds whose envelope J (at
+        ``wob_max``) reaches the J of the best point decided feasible, the speeds that can hold
+        the best robust answer; ``"all"`` at every speed (each level then costs a Monte Carlo,
+        usually of the full-order model, at every speed).
     futility : bool
         Stop a point's sequential sampling early when ``max_samples`` is predicted not to
         decide it (every straddling quantile interval, narrowed by ``sqrt(n / max_samples)``
@@ -554,6 +560,7 @@ class EnvelopeConfig(Section):
     max_samples: int = _unit("-")
     refine: int = _unit("-")
     refine_robust: int = _unit("-")
+    refine_robust_speeds: RefineSpeeds = _unit("-")
     futility: bool = _unit("-")
 
     def _check(self) -> None:

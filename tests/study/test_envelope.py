@@ -7,11 +7,22 @@ import json
 import pytest
 
 from drillopt.errors import InvalidParameterError
-from drillopt.study.envelope import EnvelopeSettings, frontier_strategy, run_envelope
+from drillopt.study.envelope import (
+    EnvelopeSettings,
+    best_candidates,
+    frontier_strategy,
+    run_envelope,
+)
 from drillopt.study.envelope_text import format_envelope, write_envelope_report
+from drillopt.study.frontier import Band
 
 SETTINGS = EnvelopeSettings(
-    rpm=(100.0, 120.0), wob=(90.0, 100.0, 110.0), samples=40, max_samples=160, refine=2
+    rpm=(100.0, 120.0),
+    wob=(90.0, 100.0, 110.0),
+    samples=40,
+    max_samples=160,
+    refine=2,
+    refine_robust_speeds="all",
 )
 
 
@@ -136,10 +147,64 @@ def test_robust_and_deterministic_refinement_levels(tmp_path, fake_engine, cfg):
     assert (env["refine"], env["refine_robust"]) == (2, 0)
 
 
+def test_best_candidates_are_the_speeds_that_reach_the_best_feasible_j():
+    def b(J, J_low):
+        return Band(95.0, 100.0, 97.0, J, J_low, False)
+
+    bands = {
+        100.0: b(0.0030, 0.0029),
+        110.0: b(0.0035, 0.0033),  # the best point decided feasible: J_low = 0.0034 at 120
+        115.0: b(0.0034, 0.0033),  # its envelope J reaches 0.0034: a candidate
+        120.0: b(0.0036, 0.0034),
+        125.0: Band(None, 90.0, None, None, None, False),  # infeasible everywhere
+    }
+    assert best_candidates(bands) == {110.0, 115.0, 120.0}
+    # no point decided feasible anywhere: nothing to compare with, every speed is refined
+    none = {100.0: Band(None, 95.0, None, None, None, False)}
+    assert best_candidates(none) == {100.0}
+
+
+def test_robust_refinement_only_at_the_best_speeds(tmp_path, fake_engine, small):
+    import dataclasses
+
+    from drillopt.study.envelope import _robust_bands
+
+    # the fake stress 150 + wob / 2 (2 % noise) alone decides: the frontier lies between 90
+    # and 110 kN at every speed, where J = 1e-3 (1 + rpm / 100 + wob / 100) grows with the
+    # speed, so only the fastest speed can hold the best J
+    cfg = small(
+        **{"limits.stress_max": 210.0, "limits.damage_max": 100.0, "limits.stick_slip_max": 100.0}
+    )
+    grid = dict(rpm=(80.0, 100.0, 120.0), wob=(90.0, 110.0, 130.0))
+    every = dataclasses.replace(SETTINGS, **grid, refine=0, refine_robust=1)
+    best = dataclasses.replace(every, refine_robust_speeds="best")
+    res_all = run_envelope(cfg, tmp_path / "all", settings=every, progress=False)
+    res_best = run_envelope(cfg, tmp_path / "best", settings=best, progress=False)
+
+    def refined(res):
+        return {(p.rpm, p.wob) for p in res.study.points if p.level > 0 and p.decision}
+
+    assert refined(res_best) < refined(res_all)  # fewer Monte Carlo points, the same kind
+    # the speeds refined are those of the level-0 bands that can hold the best J
+    level0 = [p for p in res_best.study.points if p.level == 0]
+    keep = best_candidates(_robust_bands(level0, cfg.limits))
+    assert keep and {r for r, _ in refined(res_best)} <= keep
+    assert {r for r, _ in refined(res_all)} > keep
+    env = json.loads((tmp_path / "best" / "envelope.json").read_text())
+    assert env["refine_robust_speeds"] == "best"
+    # the rows of the speeds not refined are those of the grid alone
+    for row in env["robust"]:
+        if row["rpm"] not in keep and row["wob_low"] is not None:
+            assert row["wob_low"] in grid["wob"]
+
+
 def test_bad_settings(tmp_path, fake_engine, cfg):
     bad = EnvelopeSettings(rpm=(100.0,), wob=(90.0,), samples=50, max_samples=20, refine=0)
     with pytest.raises(InvalidParameterError, match="envelope.max_samples"):
         run_envelope(cfg, tmp_path / "e", settings=bad, progress=False)
+    where = EnvelopeSettings(rpm=(100.0,), wob=(90.0,), refine_robust_speeds="some")
+    with pytest.raises(InvalidParameterError, match="envelope.refine_robust_speeds"):
+        run_envelope(cfg, tmp_path / "e", settings=where, progress=False)
 
 
 def test_strategy_picks_the_lowest_unsettled_point_above_the_feasible_run():

@@ -19,7 +19,9 @@ growable, crash-safe) and Dask execution. What differs:
   end is then fixed; its upper end is the first settled infeasible point);
 - **refinement along the weight on bit**: ``envelope.refine`` (deterministic) and
   ``envelope.refine_robust`` levels of bisection between the frontier's bracketing points
-  locate it between grid points.
+  locate it between grid points; the robust levels at the speeds that can hold the best
+  robust J (:func:`best_candidates`, ``envelope.refine_robust_speeds = "best"``) or at every
+  speed (``"all"``).
 
 The deterministic envelope is the same construction on the deterministic runs of the model
 that decides the deterministic problem (``study.deterministic_model``).
@@ -55,6 +57,7 @@ from .store import strict_json
 __all__ = [
     "EnvelopeResult",
     "EnvelopeSettings",
+    "best_candidates",
     "format_envelope",
     "run_envelope",
     "write_envelope_report",
@@ -70,9 +73,10 @@ class EnvelopeSettings:
 
     ``rpm`` in RPM, ``wob`` in kN; ``samples`` the realizations of the first round at every
     point, ``max_samples`` the most a point gets, ``refine`` and ``refine_robust`` the bisection
-    levels along the weight on bit at each speed of the deterministic and the robust frontier,
-    ``futility`` stops a point's sampling once ``max_samples`` is
-    predicted not to decide it (:func:`drillopt.study.decide.futile`).
+    levels along the weight on bit at each speed of the deterministic and the robust frontier
+    (the robust levels at the speeds of :func:`best_candidates` with ``refine_robust_speeds =
+    "best"``, at every speed with ``"all"``), ``futility`` stops a point's sampling once
+    ``max_samples`` is predicted not to decide it (:func:`drillopt.study.decide.futile`).
     """
 
     rpm: tuple[float, ...] = tuple(80.0 + 2.0 * i for i in range(21))
@@ -81,6 +85,7 @@ class EnvelopeSettings:
     max_samples: int = 200
     refine: int = 2
     refine_robust: int = 1
+    refine_robust_speeds: str = "best"
     futility: bool = True
 
     @classmethod
@@ -205,6 +210,7 @@ class EnvelopeResult:
                 "max_samples": st.max_samples,
                 "refine": st.refine,
                 "refine_robust": st.refine_robust,
+                "refine_robust_speeds": st.refine_robust_speeds,
                 "futility": bool(st.futility),
                 "stopped_futile": sum(
                     1 for p in s.points if p.decision is not None and p.decision.futile
@@ -288,6 +294,18 @@ def _bisection(bands: Mapping[float, Band], points: list[PointResult], robust: b
     return out
 
 
+def best_candidates(bands: Mapping[float, Band]) -> set[float]:
+    """The speeds whose robust envelope can hold the best answer: those whose J at
+    ``wob_max`` reaches the largest J of a point decided feasible (``J_low``, over every
+    speed). Refining the frontier elsewhere moves rows that cannot become the best one, at
+    the price of a Monte Carlo (usually of the full-order model) per speed and level."""
+    lows = [b.J_low for b in bands.values() if b.J_low is not None]
+    if not lows:
+        return set(bands)
+    best = max(lows)
+    return {r for r, b in bands.items() if b.J is not None and b.J >= best}
+
+
 def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[Config, Any]:
     config = Config.default() if config is None else config
     if not isinstance(config, Config):
@@ -301,6 +319,11 @@ def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[
         raise InvalidParameterError(
             f"envelope.max_samples: must be 0 or >= envelope.samples ({st.samples}), "
             f"got {st.max_samples}"
+        )
+    if st.refine_robust_speeds not in ("best", "all"):
+        raise InvalidParameterError(
+            "envelope.refine_robust_speeds: must be 'best' or 'all', "
+            f"got {st.refine_robust_speeds!r}"
         )
     if not st.rpm or not st.wob:
         raise InvalidParameterError("envelope.rpm and envelope.wob must not be empty")
@@ -346,11 +369,13 @@ def run_envelope(
         lim = run_cfg.limits
         for level in range(1, max(st.refine, st.refine_robust) + 1):
             res = runner.result(Path(out), deterministic_only, version)
-            new_robust = (
-                []
-                if deterministic_only or level > st.refine_robust
-                else _bisection(_robust_bands(res.points, lim), res.points, True)
-            )
+            new_robust = []
+            if not deterministic_only and level <= st.refine_robust:
+                bands = _robust_bands(res.points, lim)
+                if st.refine_robust_speeds == "best":
+                    keep = best_candidates(bands)
+                    bands = {r: b for r, b in bands.items() if r in keep}
+                new_robust = _bisection(bands, res.points, True)
             new_det = (
                 _bisection(_det_bands(res.points, lim), res.points, False)
                 if level <= st.refine

@@ -136,7 +136,13 @@ def envelope_section(env: dict[str, Any], figs: dict[str, str] | None = None) ->
         "the last one decided feasible and the first decided infeasible whose screening "
         "decision is within the reduced model's error of a limit are decided by a converged "
         f"model; {env['refine']} (deterministic) and {env.get('refine_robust', env['refine'])} "
-        "(robust) bisection levels along the weight on bit locate the frontier between grid "
+        "(robust"
+        + (
+            ", at the speeds whose envelope J reaches the best point decided feasible"
+            if env.get("refine_robust_speeds") == "best"
+            else ""
+        )
+        + ") bisection levels along the weight on bit locate the frontier between grid "
         "points. `wob_low`..`wob_high`: the band where the frontier lies at the "
         "confidence of the decisions; `wob_max`: where the largest quantile-to-limit ratio "
         "crosses 1 (interpolated); J at `wob_max`.",
