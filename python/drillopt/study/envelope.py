@@ -37,7 +37,7 @@ from collections import defaultdict
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, get_args
 
 import numpy as np
 
@@ -45,6 +45,7 @@ from drillopt.api import check_int as _check_int
 from drillopt.config import Config
 from drillopt.errors import InvalidParameterError
 from drillopt.robust import CONSTRAINTS, FEASIBLE, INFEASIBLE, UNDECIDED, limits_of
+from drillopt.sections import RefineSpeeds
 
 from .decide import PointDecision
 from .envelope_text import format_envelope, write_envelope_report
@@ -320,7 +321,7 @@ def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[
             f"envelope.max_samples: must be 0 or >= envelope.samples ({st.samples}), "
             f"got {st.max_samples}"
         )
-    if st.refine_robust_speeds not in ("best", "all"):
+    if st.refine_robust_speeds not in get_args(RefineSpeeds):
         raise InvalidParameterError(
             "envelope.refine_robust_speeds: must be 'best' or 'all', "
             f"got {st.refine_robust_speeds!r}"
