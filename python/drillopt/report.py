@@ -502,14 +502,9 @@ def _dataset_of(result: Any):
     import and CF decoding cost most of a second; xarray opens what that reader does not)."""
     if hasattr(result, "dataset") and callable(result.dataset):
         return result.dataset()
-    from drillopt.study.arrays import UnsupportedEncoding, read_study_arrays
+    from drillopt.study.arrays import load_arrays
 
-    try:
-        return read_study_arrays(Path(os.fspath(result)))
-    except UnsupportedEncoding:
-        from drillopt.plot import study as study_plots
-
-        return study_plots.as_dataset(Path(os.fspath(result)))
+    return load_arrays(Path(os.fspath(result)))
 
 
 def _report_fresh(out: Path, summary: dict[str, Any]) -> bool:

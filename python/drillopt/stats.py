@@ -26,6 +26,7 @@ Conventions used everywhere in drillopt:
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from statistics import NormalDist
 
@@ -203,8 +204,12 @@ def student_t_cdf(t: float, df: float) -> float:
     return 1.0 - tail if t > 0 else tail
 
 
+@functools.lru_cache(maxsize=1024)
 def student_t_ppf(q: float, df: float) -> float:
-    """Quantile of Student's t distribution (bisection on :func:`student_t_cdf`)."""
+    """Quantile of Student's t distribution (bisection on :func:`student_t_cdf`).
+
+    Memoized: a study asks for the same few ``(q, df)`` (one per sample size) at every point
+    and round, and each costs about fifty evaluations of the incomplete beta function."""
     q = _check_prob("q", q)
     if df <= 0:
         raise ValueError("df must be positive")

@@ -281,3 +281,48 @@ def test_interrupted_envelope_resumes_to_the_same_result(tmp_path, make_engine, 
     b = json.loads((tmp_path / "b" / "envelope.json").read_text())
     for key in ("robust", "deterministic", "best_robust", "best_deterministic", "realizations"):
         assert a[key] == b[key], key
+
+
+def test_envelope_maps_and_report_from_the_stored_arrays(tmp_path, fake_engine, cfg):
+    import subprocess
+    import sys
+
+    import numpy as np
+    import xarray as xr
+
+    from drillopt.plot.envelope import grid_maps
+    from drillopt.study.arrays import StudyArrays, load_arrays
+    from drillopt.study.envelope import probability_of_feasibility
+
+    res = run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    path = tmp_path / "e" / "envelope.nc"
+    fast = load_arrays(path)
+    assert isinstance(fast, StudyArrays)  # envelope.nc is read without xarray
+    maps = grid_maps(fast)
+    for key, values in grid_maps(xr.load_dataset(path, engine="h5netcdf")).items():
+        np.testing.assert_array_equal(maps[key], values, err_msg=key)
+    # the probability of feasibility of every grid point, against the store's realizations
+    checked = 0
+    for p in res.study.points:
+        if p.level == 0 and p.decision is not None and p.decision.summary is not None:
+            y, x = np.searchsorted(maps["wob"], p.wob), np.searchsorted(maps["rpm"], p.rpm)
+            expected = probability_of_feasibility(res.study, p)
+            assert maps["probability"][y, x] == pytest.approx(expected, nan_ok=True)
+            checked += 1
+    assert checked == len(SETTINGS.rpm) * len(SETTINGS.wob)
+    # the report of the stored envelope draws its figures without importing xarray
+    figures = tmp_path / "e" / "figures"
+    assert not figures.exists()
+    code = (
+        "import sys\n"
+        "from drillopt.study.envelope_text import write_envelope_report\n"
+        f"write_envelope_report({str(tmp_path / 'e')!r})\n"
+        "assert 'xarray' not in sys.modules, 'xarray imported'\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(p.name for p in figures.iterdir() if p.suffix == ".png") == [
+        "figE1_envelope_ratio_map.png",
+        "figE2_probability_of_feasibility.png",
+        "figE3_J_along_envelope.png",
+    ]

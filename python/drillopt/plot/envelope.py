@@ -33,22 +33,29 @@ def grid_maps(ds) -> dict[str, np.ndarray]:
     ax_r, ax_w = np.unique(rpm[grid]), np.unique(wob[grid])
     shape = (ax_w.size, ax_r.size)
     out = {k: np.full(shape, math.nan) for k in ("ratio", "probability", "J")}
+    if "decided_by" not in ds:
+        return {"rpm": ax_r, "wob": ax_w, **out}
     limits = {c: float(ds[f"limit_{c}"].values) for c in CONSTRAINT_NAMES}
-    have_mc = "decided_by" in ds
+    # each variable's values once (reading ``ds.name.values`` of an xarray Dataset in the loop
+    # below cost half a second on a 21 x 21 grid)
+    decided_by = np.asarray(ds.decided_by.values)
+    quantiles = {c: np.asarray(ds[f"q_{c}"].values, float) for c in limits}
+    j_robust = np.asarray(ds.J_robust.values, float)
+    samples = np.asarray(ds.samples.values)
+    ok_all = np.asarray(ds.ok.values)
+    mc = {c: np.asarray(ds[f"mc_{c}"].values) for c in limits}
     for i in np.flatnonzero(grid):
         y, x = np.searchsorted(ax_w, wob[i]), np.searchsorted(ax_r, rpm[i])
-        if not have_mc:
-            continue
-        m = int(ds.decided_by.values[i])
+        m = int(decided_by[i])
         if m < 0:
             continue
-        out["ratio"][y, x] = max(float(ds[f"q_{c}"].values[i]) / limits[c] for c in limits)
-        out["J"][y, x] = float(ds.J_robust.values[i])
-        n = int(ds.samples.values[i])
-        ok = np.asarray(ds.ok.values[m, i, :n]) == 1
+        out["ratio"][y, x] = max(float(quantiles[c][i]) / limits[c] for c in limits)
+        out["J"][y, x] = float(j_robust[i])
+        n = int(samples[i])
+        ok = ok_all[m, i, :n] == 1
         keep = ok.copy()
         for c in limits:
-            x_c = np.asarray(ds[f"mc_{c}"].values[m, i, :n], float)
+            x_c = np.asarray(mc[c][m, i, :n], float)
             ok &= ~np.isnan(x_c)
             keep &= x_c <= limits[c]
         out["probability"][y, x] = float(keep[ok].mean()) if ok.any() else math.nan

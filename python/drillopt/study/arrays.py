@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["StudyArrays", "UnsupportedEncoding", "Variable", "read_study_arrays"]
+__all__ = ["StudyArrays", "UnsupportedEncoding", "Variable", "load_arrays", "read_study_arrays"]
 
 #: Attributes of the netCDF-4 / HDF5 dimension machinery, not user attributes (xarray hides
 #: them too); ``_FillValue``, ``missing_value`` and ``coordinates`` are encodings in xarray.
@@ -234,3 +234,19 @@ def read_study_arrays(path: str | os.PathLike[str]) -> StudyArrays:
             variables[name] = Variable(dims, values, attrs, coords)
         attrs = {k: _attr_value(f.attrs[k]) for k in f.attrs if k not in _HIDDEN}
     return StudyArrays(variables, attrs)
+
+
+def load_arrays(path: str | os.PathLike[str]) -> Any:
+    """The variables of the netCDF file at ``path`` (a file, or a study directory): the
+    :class:`StudyArrays` of :func:`read_study_arrays`, or, for a file with an encoding that
+    only xarray decodes, the :class:`xarray.Dataset` of ``xarray.load_dataset`` (the figures
+    draw from either)."""
+    try:
+        return read_study_arrays(path)
+    except UnsupportedEncoding:
+        import xarray as xr
+
+        path = os.fspath(path)
+        if os.path.isdir(path):
+            path = os.path.join(path, "study.nc")
+        return xr.load_dataset(path, engine="h5netcdf")

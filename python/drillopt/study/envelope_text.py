@@ -216,19 +216,20 @@ def write_envelope_report(
     except (OSError, ValueError):
         fresh = False
     if not fresh:
-        import xarray as xr
-
         from drillopt.plot import envelope as plot
+        from drillopt.plot.study import render
 
-        ds = xr.load_dataset(out / "envelope.nc", engine="h5netcdf")
+        from .arrays import load_arrays
+
+        # envelope.nc without xarray where it can, the figures drawn side by side
+        ds = load_arrays(out / "envelope.nc")
         risk = float(ds.attrs.get("risk", 0.1))
-        figures = {
-            "map": plot.plot_envelope_map(ds, env),
-            "probability": plot.plot_feasibility_probability(ds, env, risk=risk),
-            "J": plot.plot_envelope_J(env),
+        jobs = {
+            "map": lambda: plot.plot_envelope_map(ds, env),
+            "probability": lambda: plot.plot_feasibility_probability(ds, env, risk=risk),
+            "J": lambda: plot.plot_envelope_J(env),
         }
-        for key, fig in figures.items():
-            fig.savefig(fig_dir / FIGURES[key], dpi=110)
+        render(jobs, {k: fig_dir / FIGURES[k] for k in jobs})
         stamp.write_text(json.dumps(mark))
     rel = {k: f"figures/{v}" for k, v in FIGURES.items()}
     text = ["# drillopt operating envelope", "", *envelope_section(env, rel)]
