@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -90,3 +92,10 @@ def raises_fast(fn, *names):
     for name in names:
         assert name in str(info.value), (name, str(info.value))
     return info.value
+
+
+def runs_without_xarray(statements: str) -> None:
+    """Run ``statements`` in a fresh interpreter: they succeed and never import xarray."""
+    code = f"import sys\n{statements}\nassert 'xarray' not in sys.modules, 'xarray imported'\n"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr

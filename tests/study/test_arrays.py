@@ -3,12 +3,10 @@ as xarray's, the same figures and report, and xarray for what it does not decode
 
 from __future__ import annotations
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
+from checks import runs_without_xarray
 from drillopt.study import run_study
 from drillopt.study.arrays import StudyArrays, UnsupportedEncoding, read_study_arrays
 
@@ -106,14 +104,9 @@ def test_the_same_report_as_from_xarray_without_importing_it(tmp_path, robust_st
 
     other = tmp_path / "other"
     shutil.copytree(robust_study, other)
-    code = (
-        "import sys\n"
-        "from drillopt.report import write_report\n"
-        f"write_report({str(robust_study)!r})\n"
-        "assert 'xarray' not in sys.modules, 'xarray imported'\n"
+    runs_without_xarray(
+        f"from drillopt.report import write_report\nwrite_report({str(robust_study)!r})"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
     monkeypatch.setattr(report, "_dataset_of", lambda result: _xr(result))
     report.write_report(other)
     text = (robust_study / "report.md").read_text()

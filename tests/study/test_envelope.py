@@ -284,12 +284,10 @@ def test_interrupted_envelope_resumes_to_the_same_result(tmp_path, make_engine, 
 
 
 def test_envelope_maps_and_report_from_the_stored_arrays(tmp_path, fake_engine, cfg):
-    import subprocess
-    import sys
-
     import numpy as np
     import xarray as xr
 
+    from checks import runs_without_xarray
     from drillopt.plot.envelope import grid_maps
     from drillopt.study.arrays import StudyArrays, load_arrays
     from drillopt.study.envelope import probability_of_feasibility
@@ -313,14 +311,10 @@ def test_envelope_maps_and_report_from_the_stored_arrays(tmp_path, fake_engine, 
     # the report of the stored envelope draws its figures without importing xarray
     figures = tmp_path / "e" / "figures"
     assert not figures.exists()
-    code = (
-        "import sys\n"
+    runs_without_xarray(
         "from drillopt.study.envelope_text import write_envelope_report\n"
-        f"write_envelope_report({str(tmp_path / 'e')!r})\n"
-        "assert 'xarray' not in sys.modules, 'xarray imported'\n"
+        f"write_envelope_report({str(tmp_path / 'e')!r})"
     )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr
     assert sorted(p.name for p in figures.iterdir() if p.suffix == ".png") == [
         "figE1_envelope_ratio_map.png",
         "figE2_probability_of_feasibility.png",
