@@ -1,8 +1,9 @@
 """study.nc read with h5py alone: every variable as a numpy array, without xarray.
 
-``drillopt report DIR`` redraws the figures of a stored study. Importing xarray (with pandas)
-and opening study.nc through its netCDF backend and CF decoding takes most of a second; the
-figures need only the arrays. study.nc is netCDF-4 (HDF5) written by
+``drillopt report DIR`` redraws the figures of a stored study, and ``drillopt envelope`` those
+of its envelope.nc (the same layout). Importing xarray (with pandas) and opening the file
+through its netCDF backend and CF decoding takes most of a second; the figures need only the
+arrays. study.nc is netCDF-4 (HDF5) written by
 :mod:`drillopt.study.dataset` through xarray with plain encodings (NaN fill values, UTF-8
 strings, no packing, no dates), which this module decodes itself, to the same values, dims and
 attributes as ``xarray.load_dataset(path, engine="h5netcdf")``. A file with any other encoding
