@@ -188,10 +188,7 @@ def read_study_arrays(path: str | os.PathLike[str]) -> StudyArrays:
     """
     import h5py
 
-    path = os.fspath(path)
-    if os.path.isdir(path):
-        path = os.path.join(path, "study.nc")
-    with h5py.File(path, "r") as f:
+    with h5py.File(_file(path), "r") as f:
         dim_names: dict[int, str] = {}
         entries: list[tuple[str, Any, dict[str, Any], np.ndarray]] = []
         for name, obj in f.items():
@@ -247,7 +244,10 @@ def load_arrays(path: str | os.PathLike[str]) -> Any:
     except UnsupportedEncoding:
         import xarray as xr
 
-        path = os.fspath(path)
-        if os.path.isdir(path):
-            path = os.path.join(path, "study.nc")
-        return xr.load_dataset(path, engine="h5netcdf")
+        return xr.load_dataset(_file(path), engine="h5netcdf")
+
+
+def _file(path: str | os.PathLike[str]) -> str:
+    """``path``, or the study.nc inside it when it is a directory."""
+    path = os.fspath(path)
+    return os.path.join(path, "study.nc") if os.path.isdir(path) else path
