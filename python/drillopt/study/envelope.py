@@ -321,9 +321,10 @@ def _resolve(config: Config | None, settings: EnvelopeSettings | None) -> tuple[
             f"envelope.max_samples: must be 0 or >= envelope.samples ({st.samples}), "
             f"got {st.max_samples}"
         )
-    if st.refine_robust_speeds not in get_args(RefineSpeeds):
+    choices = get_args(RefineSpeeds)
+    if st.refine_robust_speeds not in choices:
         raise InvalidParameterError(
-            "envelope.refine_robust_speeds: must be 'best' or 'all', "
+            f"envelope.refine_robust_speeds: must be {' or '.join(map(repr, choices))}, "
             f"got {st.refine_robust_speeds!r}"
         )
     if not st.rpm or not st.wob:
