@@ -1,0 +1,191 @@
+"""Two builds of the engine against each other, in pairs run at the same time.
+
+    python benches/ab.py A B                       # default 19-mode model, 12 rounds
+    python benches/ab.py A B --case full --rounds 16 --samples 16
+    python benches/ab.py A B --case 91 --json ab.json
+
+``A`` and ``B`` are directories that each hold a ``drillopt`` package with its compiled
+extension (a checkout's ``python/`` folder after ``maturin develop`` or after copying
+``target/release/lib_core.so`` to ``drillopt/_core.abi3.so``, or a copy of it).
+
+Each round starts ``A`` and ``B`` together, each in its own process pinned to its own core
+(swapped every round), and each times ``drillopt.monte_carlo(..., threads=1)`` of the same
+realizations after a warm-up. Both see the same phase of the machine: on these shared VMs
+the speed drifts by 15 to 50 % between runs a minute apart, so two runs of the same build one
+after the other often differ more than two builds do. Run side by side, the two of a pair
+share that drift (and the last-level cache and memory bandwidth, symmetrically).
+
+Reported: the median CPU time per realization of each build, the median over the rounds of
+the paired ratio ``A / B`` (above 1: ``B`` is faster), its spread (the quartiles) and the
+number of rounds in which ``B`` was faster. Nothing is asserted; with fewer than two usable
+cores the pairs run one after the other (said in the output).
+
+The cases are those of ``numba_baseline.py``'s timing table: ``13`` (the paper's 13-mode
+model), ``19`` (the default 19 modes), ``91`` (30 + 60 modes) with random matrices and law,
+``full`` (the full-order model, random bit-rock law only).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+#: ``Config`` overrides of each case, applied to the preset named first.
+CASES: dict[str, tuple[str, dict[str, Any]]] = {
+    "13": ("paper", {}),
+    "19": ("default", {}),
+    "91": ("default", {"model.axial_modes": 30, "model.torsional_modes": 60}),
+    "full": (
+        "default",
+        {
+            "model.kind": "full",
+            "uncertainty.mass": 0.0,
+            "uncertainty.damping": 0.0,
+            "uncertainty.stiffness": 0.0,
+        },
+    ),
+}
+
+# the child process: times one Monte Carlo of the engine found on its sys.path.
+_CHILD = r"""
+import json, os, sys, time
+cpu = int(sys.argv[1])
+if cpu >= 0 and hasattr(os, "sched_setaffinity"):
+    os.sched_setaffinity(0, {cpu})
+import drillopt
+from drillopt import Config
+preset, over, rpm, wob, samples, seed = json.loads(sys.argv[2])
+cfg = (Config.paper() if preset == "paper" else Config.default()).replace(**over)
+drillopt.monte_carlo(rpm, wob, samples=min(samples, 8), seed=seed + 1, config=cfg, threads=1)
+t0, c0 = time.perf_counter(), time.process_time()
+mc = drillopt.monte_carlo(rpm, wob, samples=samples, seed=seed, config=cfg, threads=1)
+c1, t1 = time.process_time(), time.perf_counter()
+print(json.dumps({
+    "cpu_ms": (c1 - c0) / samples * 1e3,
+    "wall_ms": (t1 - t0) / samples * 1e3,
+    "module": drillopt._core.__file__,
+}))
+"""
+
+
+def _build(path: str) -> Path:
+    """The directory ``path`` as a build: it must hold ``drillopt/__init__.py``."""
+    p = Path(path).resolve()
+    if not (p / "drillopt" / "__init__.py").is_file():
+        raise SystemExit(f"{path}: no drillopt package there (expected {p}/drillopt/__init__.py)")
+    return p
+
+
+def _start(build: Path, cpu: int, spec: list[Any]) -> subprocess.Popen[str]:
+    env = dict(os.environ, PYTHONPATH=str(build))
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        env[var] = "1"
+    return subprocess.Popen(
+        [sys.executable, "-c", _CHILD, str(cpu), json.dumps(spec)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def _result(proc: subprocess.Popen[str], name: str) -> dict[str, Any]:
+    out, err = proc.communicate()
+    if proc.returncode != 0:
+        raise SystemExit(f"build {name} failed (exit status {proc.returncode}):\n{err}")
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _cores() -> list[int]:
+    if hasattr(os, "sched_getaffinity"):
+        return sorted(os.sched_getaffinity(0))
+    return list(range(os.cpu_count() or 1))
+
+
+def _quartiles(x: list[float]) -> tuple[float, float]:
+    if len(x) < 2:
+        return x[0], x[0]
+    q = statistics.quantiles(x, n=4, method="inclusive")
+    return q[0], q[2]
+
+
+def compare(a: Path, b: Path, case: str, rounds: int, samples: int, rpm: float, wob: float,
+            seed: int) -> dict[str, Any]:  # fmt: skip
+    """The paired rounds of builds ``a`` and ``b`` on ``case`` (see the module docstring)."""
+    preset, over = CASES[case]
+    spec = [preset, over, rpm, wob, samples, seed]
+    cores = _cores()
+    together = len(cores) >= 2
+    rows = []
+    for r in range(rounds):
+        if together:
+            ca, cb = (cores[0], cores[1]) if r % 2 == 0 else (cores[1], cores[0])
+            pa, pb = _start(a, ca, spec), _start(b, cb, spec)
+            ra, rb = _result(pa, "A"), _result(pb, "B")
+        else:
+            first, second = (a, b) if r % 2 == 0 else (b, a)
+            r1 = _result(_start(first, -1, spec), "A" if first == a else "B")
+            r2 = _result(_start(second, -1, spec), "B" if first == a else "A")
+            ra, rb = (r1, r2) if first == a else (r2, r1)
+        rows.append({"A": ra["cpu_ms"], "B": rb["cpu_ms"], "ratio": ra["cpu_ms"] / rb["cpu_ms"]})
+        print(
+            f"round {r + 1:2d}: A {ra['cpu_ms']:7.2f} ms  B {rb['cpu_ms']:7.2f} ms  "
+            f"A/B {rows[-1]['ratio']:.3f}",
+            flush=True,
+        )
+    ratios = [x["ratio"] for x in rows]
+    lo, hi = _quartiles(ratios)
+    return {
+        "case": case,
+        "samples": samples,
+        "rounds": rounds,
+        "side_by_side": together,
+        "A": {"path": str(a), "median_cpu_ms": statistics.median(x["A"] for x in rows)},
+        "B": {"path": str(b), "median_cpu_ms": statistics.median(x["B"] for x in rows)},
+        "paired_ratio_median": statistics.median(ratios),
+        "paired_ratio_quartiles": [lo, hi],
+        "b_faster_rounds": sum(x > 1.0 for x in ratios),
+        "rows": rows,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("a", help="directory holding build A's drillopt package")
+    ap.add_argument("b", help="directory holding build B's drillopt package")
+    ap.add_argument("--case", choices=sorted(CASES), default="19")
+    ap.add_argument("--rounds", type=int, default=12, help="paired rounds (default 12)")
+    ap.add_argument("--samples", type=int, default=32, help="realizations per run (default 32)")
+    ap.add_argument("--rpm", type=float, default=100.0, help="top speed [RPM] (default 100)")
+    ap.add_argument("--wob", type=float, default=100.0, help="weight on bit [kN] (default 100)")
+    ap.add_argument("--seed", type=int, default=5)
+    ap.add_argument("--json", help="also write every number to this file")
+    args = ap.parse_args(argv)
+    if args.rounds < 1:
+        ap.error(f"--rounds must be at least 1, got {args.rounds}")
+    if args.samples < 1:
+        ap.error(f"--samples must be at least 1, got {args.samples}")
+    a, b = _build(args.a), _build(args.b)
+    res = compare(a, b, args.case, args.rounds, args.samples, args.rpm, args.wob, args.seed)
+    lo, hi = res["paired_ratio_quartiles"]
+    how = "side by side, one core each" if res["side_by_side"] else "one after the other"
+    print(
+        f"\ncase {args.case}, {args.rounds} rounds of {args.samples} realizations ({how}):\n"
+        f"  A median {res['A']['median_cpu_ms']:.2f} ms, B median {res['B']['median_cpu_ms']:.2f}"
+        f" ms CPU per realization\n"
+        f"  paired A/B median {res['paired_ratio_median']:.3f} (quartiles {lo:.3f}-{hi:.3f}),"
+        f" B faster in {res['b_faster_rounds']} of {args.rounds} rounds"
+    )
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
