@@ -9,20 +9,26 @@ extension (a checkout's ``python/`` folder after ``maturin develop`` or after co
 ``target/release/lib_core.so`` to ``drillopt/_core.abi3.so``, or a copy of it).
 
 Each round starts ``A`` and ``B`` together, each in its own process pinned to its own core
-(swapped every round), and each times ``drillopt.monte_carlo(..., threads=1)`` of the same
-realizations after a warm-up. Both see the same phase of the machine: on these shared VMs
-the speed drifts by 15 to 50 % between runs a minute apart, so two runs of the same build one
-after the other often differ more than two builds do. Run side by side, the two of a pair
-share that drift (and the last-level cache and memory bandwidth, symmetrically).
+(swapped every round; which one starts first alternates every other round), and each times
+``drillopt.monte_carlo(..., threads=1)`` of the same realizations after a warm-up. Both see
+the same phase of the machine: on these shared VMs the speed drifts by 15 to 50 % between
+runs a minute apart, so two runs of the same build one after the other often differ more
+than two builds do. Run side by side, the two of a pair share that drift (and the last-level
+cache and memory bandwidth, symmetrically).
 
 Reported: the median CPU time per realization of each build, the median over the rounds of
 the paired ratio ``A / B`` (above 1: ``B`` is faster), its spread (the quartiles) and the
-number of rounds in which ``B`` was faster. Nothing is asserted; with fewer than two usable
-cores the pairs run one after the other (said in the output).
+number of rounds in which ``B`` was faster. Nothing is asserted. With ``--sequential``, or
+fewer than two usable cores, the pairs run one after the other (said in the output).
 
-The cases are those of ``numba_baseline.py``'s timing table: ``13`` (the paper's 13-mode
-model), ``19`` (the default 19 modes), ``91`` (30 + 60 modes) with random matrices and law,
-``full`` (the full-order model, random bit-rock law only).
+Side by side is not quiet for every case: run a build against itself first to know the noise
+of a case. On the AVX2 EPYC (2026-12-21) the full-order and 19-mode cases gave quartiles of
+the ratio within 4 % of 1, but the 30 + 60-mode one 0.81-0.97 (one run of each pair about
+36 ms, the other about 50 ms, whichever build it was).
+
+The cases (``cases.py``) are those of ``numba_baseline.py``'s timing table: ``13`` (the
+paper's 13-mode model), ``19`` (the default 19 modes), ``91`` (30 + 60 modes) with random
+matrices and law, ``full`` (the full-order model, random bit-rock law only).
 """
 
 from __future__ import annotations
@@ -36,21 +42,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-#: ``Config`` overrides of each case, applied to the preset named first.
-CASES: dict[str, tuple[str, dict[str, Any]]] = {
-    "13": ("paper", {}),
-    "19": ("default", {}),
-    "91": ("default", {"model.axial_modes": 30, "model.torsional_modes": 60}),
-    "full": (
-        "default",
-        {
-            "model.kind": "full",
-            "uncertainty.mass": 0.0,
-            "uncertainty.damping": 0.0,
-            "uncertainty.stiffness": 0.0,
-        },
-    ),
-}
+HERE = Path(__file__).resolve().parent
+if str(HERE) not in sys.path:
+    sys.path.insert(0, str(HERE))
+
+from cases import CASES  # noqa: E402
 
 # the child process: times one Monte Carlo of the engine found on its sys.path.
 _CHILD = r"""
@@ -58,10 +54,11 @@ import json, os, sys, time
 cpu = int(sys.argv[1])
 if cpu >= 0 and hasattr(os, "sched_setaffinity"):
     os.sched_setaffinity(0, {cpu})
+here, case, rpm, wob, samples, seed = json.loads(sys.argv[2])
+sys.path.append(here)
 import drillopt
-from drillopt import Config
-preset, over, rpm, wob, samples, seed = json.loads(sys.argv[2])
-cfg = (Config.paper() if preset == "paper" else Config.default()).replace(**over)
+from cases import config
+cfg = config(case)
 drillopt.monte_carlo(rpm, wob, samples=min(samples, 8), seed=seed + 1, config=cfg, threads=1)
 t0, c0 = time.perf_counter(), time.process_time()
 mc = drillopt.monte_carlo(rpm, wob, samples=samples, seed=seed, config=cfg, threads=1)
@@ -116,23 +113,26 @@ def _quartiles(x: list[float]) -> tuple[float, float]:
 
 
 def compare(a: Path, b: Path, case: str, rounds: int, samples: int, rpm: float, wob: float,
-            seed: int) -> dict[str, Any]:  # fmt: skip
-    """The paired rounds of builds ``a`` and ``b`` on ``case`` (see the module docstring)."""
-    preset, over = CASES[case]
-    spec = [preset, over, rpm, wob, samples, seed]
+            seed: int, sequential: bool = False) -> dict[str, Any]:  # fmt: skip
+    """The paired rounds of builds ``a`` and ``b`` on ``case`` (see the module docstring);
+    with ``sequential`` (or fewer than two cores) the two of a pair one after the other."""
+    spec = [str(HERE), case, rpm, wob, samples, seed]
     cores = _cores()
-    together = len(cores) >= 2
+    together = len(cores) >= 2 and not sequential
     rows = []
     for r in range(rounds):
         if together:
+            # the cores swapped every round, which build starts first every other round
             ca, cb = (cores[0], cores[1]) if r % 2 == 0 else (cores[1], cores[0])
-            pa, pb = _start(a, ca, spec), _start(b, cb, spec)
+            if (r // 2) % 2 == 0:
+                pa, pb = _start(a, ca, spec), _start(b, cb, spec)
+            else:
+                pb, pa = _start(b, cb, spec), _start(a, ca, spec)
             ra, rb = _result(pa, "A"), _result(pb, "B")
         else:
-            first, second = (a, b) if r % 2 == 0 else (b, a)
-            r1 = _result(_start(first, -1, spec), "A" if first == a else "B")
-            r2 = _result(_start(second, -1, spec), "B" if first == a else "A")
-            ra, rb = (r1, r2) if first == a else (r2, r1)
+            order = [("A", a), ("B", b)] if r % 2 == 0 else [("B", b), ("A", a)]
+            got = {name: _result(_start(path, -1, spec), name) for name, path in order}
+            ra, rb = got["A"], got["B"]
         rows.append({"A": ra["cpu_ms"], "B": rb["cpu_ms"], "ratio": ra["cpu_ms"] / rb["cpu_ms"]})
         print(
             f"round {r + 1:2d}: A {ra['cpu_ms']:7.2f} ms  B {rb['cpu_ms']:7.2f} ms  "
@@ -166,13 +166,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--wob", type=float, default=100.0, help="weight on bit [kN] (default 100)")
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--json", help="also write every number to this file")
+    ap.add_argument(
+        "--sequential",
+        action="store_true",
+        help="run the two of a pair one after the other, not side by side",
+    )
     args = ap.parse_args(argv)
     if args.rounds < 1:
         ap.error(f"--rounds must be at least 1, got {args.rounds}")
     if args.samples < 1:
         ap.error(f"--samples must be at least 1, got {args.samples}")
     a, b = _build(args.a), _build(args.b)
-    res = compare(a, b, args.case, args.rounds, args.samples, args.rpm, args.wob, args.seed)
+    res = compare(
+        a, b, args.case, args.rounds, args.samples, args.rpm, args.wob, args.seed,
+        args.sequential,
+    )  # fmt: skip
     lo, hi = res["paired_ratio_quartiles"]
     how = "side by side, one core each" if res["side_by_side"] else "one after the other"
     print(

@@ -49,6 +49,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMB
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
+import cases  # noqa: E402
 import numba  # noqa: E402
 import numba_kernel as nk  # noqa: E402
 import numba_model as nm  # noqa: E402
@@ -560,26 +561,7 @@ def cross_check(seed: int, verbose: bool = True) -> dict[str, Any]:
 
 
 def _timing_cases() -> list[tuple[str, Config]]:
-    d = Config.default()
-    return [
-        ("paper 13 modes (free-free 4+7+2)", Config.paper()),
-        ("default 19 modes (clamped-top 6+12+1)", d),
-        (
-            "91 modes (clamped-top 30+60+1)",
-            d.replace(**{"model.axial_modes": 30, "model.torsional_modes": 60}),
-        ),
-        (
-            "full order (241 DOFs), random law only",
-            d.replace(
-                **{
-                    "model.kind": "full",
-                    "uncertainty.mass": 0.0,
-                    "uncertainty.damping": 0.0,
-                    "uncertainty.stiffness": 0.0,
-                }
-            ),
-        ),
-    ]
+    return [(label, cases.config(key)) for key, (label, _, _) in cases.CASES.items()]
 
 
 def _numba_realizations(model: nm.Model, p: dict, rng: np.random.Generator, count: int):

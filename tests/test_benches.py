@@ -46,10 +46,12 @@ def test_ab_rejects_a_directory_without_the_package(tmp_path):
         ab.main([str(tmp_path), str(tmp_path), "--rounds", "0"])
 
 
-def test_ab_runs_the_pairs_one_after_the_other_on_one_core(core, monkeypatch):
+def test_ab_runs_the_pairs_one_after_the_other_when_asked_or_on_one_core(core, monkeypatch):
     ab = _ab()
-    monkeypatch.setattr(ab, "_cores", lambda: [0])
     build = Path(drillopt.__file__).resolve().parent.parent
+    res = ab.compare(build, build, "19", 1, 1, 100.0, 100.0, 5, sequential=True)
+    assert res["side_by_side"] is False and len(res["rows"]) == 1
+    monkeypatch.setattr(ab, "_cores", lambda: [0])
     res = ab.compare(build, build, "19", 2, 1, 100.0, 100.0, 5)
     assert res["side_by_side"] is False
     assert [r["A"] > 0 and r["B"] > 0 for r in res["rows"]] == [True, True]
