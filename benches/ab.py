@@ -121,18 +121,17 @@ def compare(a: Path, b: Path, case: str, rounds: int, samples: int, rpm: float, 
     together = len(cores) >= 2 and not sequential
     rows = []
     for r in range(rounds):
+        # side by side: the cores swapped every round, which build starts first every other
+        # round; one after the other: which runs first every round
+        a_first = (r // 2) % 2 == 0 if together else r % 2 == 0
+        order = [("A", a), ("B", b)] if a_first else [("B", b), ("A", a)]
         if together:
-            # the cores swapped every round, which build starts first every other round
-            ca, cb = (cores[0], cores[1]) if r % 2 == 0 else (cores[1], cores[0])
-            if (r // 2) % 2 == 0:
-                pa, pb = _start(a, ca, spec), _start(b, cb, spec)
-            else:
-                pb, pa = _start(b, cb, spec), _start(a, ca, spec)
-            ra, rb = _result(pa, "A"), _result(pb, "B")
+            cpu = {"A": cores[r % 2], "B": cores[1 - r % 2]}
+            procs = {name: _start(path, cpu[name], spec) for name, path in order}
+            got = {name: _result(proc, name) for name, proc in procs.items()}
         else:
-            order = [("A", a), ("B", b)] if r % 2 == 0 else [("B", b), ("A", a)]
             got = {name: _result(_start(path, -1, spec), name) for name, path in order}
-            ra, rb = got["A"], got["B"]
+        ra, rb = got["A"], got["B"]
         rows.append({"A": ra["cpu_ms"], "B": rb["cpu_ms"], "ratio": ra["cpu_ms"] / rb["cpu_ms"]})
         print(
             f"round {r + 1:2d}: A {ra['cpu_ms']:7.2f} ms  B {rb['cpu_ms']:7.2f} ms  "
