@@ -309,9 +309,73 @@ impl<const N: usize> Real for Lanes<N> {
     }
 }
 
+/// `x - x`: 0 for a finite `x`, NaN for ±∞ and NaN. a sum of these is 0 exactly where
+/// every term's value is finite ([`finite_where`]): no overflow (the terms are 0), and a NaN
+/// stays NaN. a finiteness test of many values without a branch or a mask per value.
+#[inline(always)]
+// `x - x` is the point: it is not 0 for every `x`.
+#[allow(clippy::eq_op)]
+pub fn nonfinite_part<R: Real>(x: R) -> R {
+    x - x
+}
+
+/// the lanes where `sum`, a sum of [`nonfinite_part`]s, is 0: those whose values were all
+/// finite.
+#[inline(always)]
+pub fn finite_where<R: Real>(sum: R) -> Mask {
+    sum.abs().le(R::splat(0.0))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sums_of_nonfinite_parts_find_the_lanes_with_a_value_that_is_not_finite() {
+        let finite = [
+            0.0,
+            -0.0,
+            5e-324,
+            1e-310,
+            3.5,
+            -f64::MAX,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ];
+        let sum_of = |values: &[F64x8]| {
+            values
+                .iter()
+                .fold(F64x8::splat(0.0), |s, &x| s + nonfinite_part(x))
+        };
+        // every lane finite (the largest values too: their parts are 0, nothing overflows).
+        let values: Vec<F64x8> = (0..8)
+            .map(|k| F64x8::pack(std::array::from_fn(|l| finite[(k + l) % 8])))
+            .collect();
+        assert_eq!(finite_where(sum_of(&values)), F64x8::ALL);
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for lane in 0..8 {
+                let mut v = values.clone();
+                v[3].set_lane(lane, bad);
+                assert_eq!(
+                    finite_where(sum_of(&v)),
+                    F64x8::ALL & !(1 << lane),
+                    "{bad} in {lane}"
+                );
+                // one lane alone, as f64.
+                let s = v.iter().fold(0.0, |s, x| s + nonfinite_part(x.lane(lane)));
+                assert_eq!(finite_where(s), 0);
+            }
+        }
+        // +∞ and -∞ in one lane: their parts are NaN, not a sum that cancels.
+        let mut v = values.clone();
+        v[0].set_lane(2, f64::INFINITY);
+        v[1].set_lane(2, f64::NEG_INFINITY);
+        assert_eq!(finite_where(sum_of(&v)), F64x8::ALL & !(1 << 2));
+        assert_eq!(
+            finite_where(finite.iter().fold(0.0, |s, &x| s + nonfinite_part(x))),
+            1
+        );
+    }
 
     fn same(u: f64, v: f64) -> bool {
         u.to_bits() == v.to_bits() || (u.is_nan() && v.is_nan())

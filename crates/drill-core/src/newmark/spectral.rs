@@ -25,7 +25,7 @@ use super::{
 use crate::error::{DrillError, Result};
 use crate::kernels::blocks::{self, BlockState, Blocks, LANES, ROWS};
 use crate::kernels::forms::{RowGroups, FUSED_TILE};
-use crate::kernels::lanes::{Mask, Pack};
+use crate::kernels::lanes::{finite_where, nonfinite_part, Lanes, Mask, Pack, Real};
 use crate::kernels::Kernel;
 use faer::MatRef;
 
@@ -577,9 +577,14 @@ impl SpectralStepper {
     /// whether the state is finite.
     #[inline(always)]
     fn is_finite(&self) -> bool {
-        self.state
-            .iter()
-            .all(|s| s.u.iter().flatten().all(|x| x.is_finite()))
+        // a sum of `x - x` (see `nonfinite_part`): no branch per entry, and it vectorizes.
+        let mut sum = Lanes::<LANES>::splat(0.0);
+        for s in &self.state {
+            for u in &s.u {
+                sum = sum + nonfinite_part(Lanes(*u));
+            }
+        }
+        finite_where(sum) == Lanes::<LANES>::ALL
     }
 }
 

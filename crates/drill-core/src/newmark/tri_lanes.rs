@@ -14,7 +14,7 @@
 use super::{
     Batch, Drive, NormBuffers, OutputRows, Schedule, Staged, State, TriSystem, NEWMARK_BETA,
 };
-use crate::kernels::lanes::{Mask, Pack, Real};
+use crate::kernels::lanes::{finite_where, nonfinite_part, Mask, Pack, Real};
 use crate::linalg::TriLdl;
 use crate::modal::Row;
 
@@ -495,7 +495,10 @@ impl<R: Real> Pass<'_, R> {
             l,
         } = self;
         let len = q.len();
-        let mut finite = R::ALL;
+        // with `CHECK`, the sum of the `nonfinite_part`s of the DOFs' `q_{n+1}`, `v_{n+1}`: 0
+        // exactly in the lanes where every one is finite (two subtractions and two additions
+        // per DOF, not a mask per value).
+        let mut nonfinite = R::splat(0.0);
         // the end of the step at DOF i and the next step's predictor there (stored in `qp`,
         // `vp`), as `(q̃, ṽ)`.
         macro_rules! dof {
@@ -507,7 +510,7 @@ impl<R: Real> Pass<'_, R> {
                     let qi = qp[i] + qdt * ai;
                     let vi = vp[i] + hdt * ai;
                     if CHECK {
-                        finite &= qi.finite() & vi.finite();
+                        nonfinite = nonfinite + (nonfinite_part(qi) + nonfinite_part(vi));
                     }
                     if CHECK || keep[i] {
                         q[i] = qi;
@@ -543,7 +546,7 @@ impl<R: Real> Pass<'_, R> {
         let _ = dof!(0);
         if len == 1 {
             al[0] = load[0] - own!(0);
-            return finite;
+            return finite_where(nonfinite);
         }
         let (q1, v1) = dof!(1);
         let mut x = load[0] - (own!(0) + (c(co[0]) * v1 + c(ko[0]) * q1));
@@ -561,6 +564,6 @@ impl<R: Real> Pass<'_, R> {
         let j = len - 1;
         let r = load[j] - (own!(j) + below!(j));
         al[j] = r - c(l[j - 1]) * x;
-        finite
+        finite_where(nonfinite)
     }
 }
