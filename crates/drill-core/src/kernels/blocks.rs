@@ -26,7 +26,8 @@ const _: () = assert!(
     "each lane array of the block loop is one 64-byte cache line"
 );
 
-/// observed linear forms: the two bit velocities, then `bit_u · q`, strain and twist.
+/// observed linear forms: the two bit velocities, then strain, twist and `bit_u · q` (a step
+/// that needs the stress and not the bit displacement computes the first four).
 pub const ROWS: usize = 5;
 
 /// the coefficients of `LANES` blocks, stored lane by lane (a layout the compiler turns into

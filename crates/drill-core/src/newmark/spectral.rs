@@ -33,6 +33,12 @@ use faer::MatRef;
 /// last ones zero padding up to a multiple of [`LANES`]).
 type ZVec = Vec<[f64; 2]>;
 
+/// the displacement form (`[strain, twist, bit displacement]`, rows `2..ROWS`) of each
+/// output `[bit_u · q, strain · q, twist · q]`.
+const DISP: [usize; 3] = [2, 0, 1];
+/// the forms of a step that needs the stress but not the bit displacement.
+const STRESS_ROWS: usize = ROWS - 1;
+
 /// `Σ_i x_i y_i`, in order.
 fn dot(x: &[f64], y: &[f64]) -> f64 {
     x.iter().zip(y).map(|(p, q)| p * q).sum::<f64>()
@@ -365,10 +371,12 @@ impl SpectralStepper {
                 .collect()
         };
         let speed_rows = [rows.bit_u.to_dense(n), rows.bit_theta.to_dense(n)];
+        // the displacement forms in the order of [`DISP`]: the bit displacement last, so
+        // that the steps that need the stress alone compute the first four forms.
         let disp_rows = [
-            rows.bit_u.to_dense(n),
             rows.strain.to_dense(n),
             rows.twist.to_dense(n),
+            rows.bit_u.to_dense(n),
         ];
         let mut x_rows: Vec<Vec<f64>> = Vec::with_capacity(ROWS);
         let mut constant = [0.0; ROWS];
@@ -607,10 +615,11 @@ pub struct SpectralBatch<R, const N: usize> {
     out: [R; 3],
     /// time of the current step.
     t: f64,
-    /// whether `value` holds the displacement forms of the current step, and whether the
-    /// next one needs them (the block loop computes the first 2 or all [`ROWS`] forms).
-    observed: bool,
-    observe_next: bool,
+    /// how many forms `value` holds for the current step, and how many the next one needs:
+    /// the block loop computes the first 2 (the bit velocities), [`STRESS_ROWS`] (and the
+    /// strain and twist of the stress) or all [`ROWS`] (and the bit displacement).
+    observed: usize,
+    observe_next: usize,
     schedule: Schedule,
     /// the step after the current one and its phase `% schedule.every`.
     next: usize,
@@ -645,8 +654,8 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
             xt: Vec::new(),
             out: [R::splat(0.0); 3],
             t: 0.0,
-            observed: true,
-            observe_next: true,
+            observed: ROWS,
+            observe_next: ROWS,
             schedule,
             next: 1,
             next_phase: 1 % schedule.every,
@@ -694,11 +703,20 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
                 self.next_phase = 0;
             }
         }
-        self.observe_next = in_window || (sc.history && self.next_phase == 0);
-        if self.observe_next {
-            self.advance_blocks::<ROWS>(t, live);
+        // the bit displacement is read at the window's ends and in the histories only.
+        let ends = self.next == sc.first || self.next == sc.last;
+        let history = sc.history && self.next_phase == 0;
+        self.observe_next = if ends || history {
+            ROWS
+        } else if in_window {
+            STRESS_ROWS
         } else {
-            self.advance_blocks::<2>(t, live);
+            2
+        };
+        match self.observe_next {
+            ROWS => self.advance_blocks::<ROWS>(t, live),
+            STRESS_ROWS => self.advance_blocks::<STRESS_ROWS>(t, live),
+            _ => self.advance_blocks::<2>(t, live),
         }
     }
 
@@ -715,16 +733,17 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
     fn correct(&mut self, forces: [R; 2], live: Mask, stage: bool) {
         let t = R::splat(self.t);
         let [force, torque] = forces;
-        if self.observed {
-            for k in 0..3 {
-                self.out[k] = self.value[2 + k]
-                    + self.constant[2 + k]
-                    + self.slope[2 + k] * t
-                    + self.force[k][0] * force
-                    + self.force[k][1] * torque;
-            }
-        } else {
-            self.out = [R::splat(f64::NAN); 3];
+        // output `k` from displacement form `DISP[k]` (row `2 + DISP[k]`), where computed.
+        for (o, &d) in self.out.iter_mut().zip(&DISP) {
+            *o = if 2 + d < self.observed {
+                self.value[2 + d]
+                    + self.constant[2 + d]
+                    + self.slope[2 + d] * t
+                    + self.force[d][0] * force
+                    + self.force[d][1] * torque
+            } else {
+                R::splat(f64::NAN)
+            };
         }
         if stage {
             for l in (0..N).filter(|l| (live >> l) & 1 != 0) {
@@ -753,20 +772,20 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
         q.resize(STAGED.max(count) * n, 0.0);
         map.rows
             .fused_dots(self.lanes[l].kernel, z, count, &mut self.xt, q);
+        let (c0, c1) = (&map.constant[..n], &map.slope[..n]);
+        let (g0, g1) = (&map.force[0][..n], &map.force[1][..n]);
         for ((o, y), (&[t, force, torque], &tc)) in out
             .iter_mut()
             .zip(q.chunks_exact_mut(n))
             .zip(inputs.iter().zip(ts))
         {
-            let mut s = 0.0;
-            for (i, yi) in y.iter_mut().enumerate() {
-                let v = *yi
-                    + map.constant[i]
-                    + map.slope[i] * t
-                    + map.force[0][i] * force
-                    + map.force[1][i] * torque;
-                s += v * v;
+            // y_i ← y_i + y_0i + y_1i t + Y_gi [f, t_b], element by element (no bounds
+            // checks, no chain between elements: it vectorizes), then ‖y‖² in order: the
+            // same operations in the same order as one loop doing both.
+            for ((((yi, &a), &b), &f0), &f1) in y.iter_mut().zip(c0).zip(c1).zip(g0).zip(g1) {
+                *yi = *yi + a + b * t + f0 * force + f1 * torque;
             }
+            let s = y.iter().fold(0.0, |s, v| s + v * v);
             let rot = map.omega_top * tc;
             *o = s + rot * rot * map.rest;
         }
