@@ -557,9 +557,10 @@ def test_real_metrics_have_documented_units(core, short_config):
 # drillopt report: a stored study re-rendered without the engine
 # --------------------------------------------------------------------------------------------
 
+#: The program (``main()`` reads sys.argv, as the console script does) without the engine.
 _BLOCKED = (
     "import sys; sys.modules['drillopt._core'] = None; "
-    "from drillopt.cli import main; sys.exit(main(sys.argv[1:]))"
+    "from drillopt.cli import main; sys.exit(main())"
 )
 
 
@@ -582,6 +583,9 @@ def test_report_without_engine(small_study, tmp_path):
     assert text.startswith("# drillopt study report")
     for name in ("fig07_J_deterministic.png", "fig16_feasibility_robust.png"):
         assert (out / "figures" / name).read_bytes().startswith(PNG_MAGIC), name
+    # everything written before the program's exit (which skips the cycle search): the
+    # stamp, written last, says the figures are those of this summary
+    assert json.loads((out / "figures" / ".stamp.json").read_text())["summary"]
     # the compiled engine really was blocked: a command that computes says so, with status 1
     proc = subprocess.run(
         [sys.executable, "-c", _BLOCKED, "simulate", "--rpm", "100", "--wob", "100"],

@@ -18,9 +18,10 @@ Public API (speeds in rev/min, weights on bit in kN)::
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from drillopt._version import VERSION as __version__
 from drillopt.api import (
     METRIC_UNITS,
     MonteCarloResult,
@@ -52,6 +53,14 @@ __all__ = [
     "simulate_speeds",
     "verify",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "__version__":  # read on first use (drillopt._version)
+        from drillopt._version import version
+
+        return version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def se_plus(dim: int, dispersion: float, size: int = 1, seed: int = 0) -> np.ndarray:

@@ -20,7 +20,7 @@ import numpy as np
 
 from drillopt import robust
 from drillopt._json import dumps
-from drillopt._version import VERSION
+from drillopt._version import version
 from drillopt.config import Config
 from drillopt.errors import DrillError, InvalidParameterError
 from drillopt.units import (
@@ -80,7 +80,7 @@ def provenance(engine: ModuleType | None = None) -> dict[str, str]:
     engine = core() if engine is None else engine
     kernel = getattr(engine, "kernel", None)
     return {
-        "drillopt_version": VERSION,
+        "drillopt_version": version(),
         "kernel": str(kernel()) if callable(kernel) else "unknown",
     }
 

@@ -16,7 +16,6 @@ from pathlib import Path
 from typing import Any
 
 from drillopt._json import dumps as _dump_json
-from drillopt._version import VERSION
 from drillopt.config import PRESETS, Config
 from drillopt.errors import ConvergenceError, DrillError, NumericalError
 from drillopt.units import METRIC_UNITS
@@ -43,6 +42,33 @@ class _UsageError(ValueError):
 # --------------------------------------------------------------------------------------------
 # Parser
 # --------------------------------------------------------------------------------------------
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: argparse's ``action="version"``, with the version read only when asked
+    (:func:`drillopt._version.version`)."""
+
+    def __init__(
+        self,
+        option_strings: Sequence[str],
+        dest: str = argparse.SUPPRESS,
+        default: Any = argparse.SUPPRESS,
+        help: str | None = None,
+    ) -> None:
+        help = "show program's version number and exit" if help is None else help
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: Any,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        from drillopt._version import version
+
+        print(f"{parser.prog} {version()}")
+        parser.exit()
 
 
 def _add_config_flags(parser: argparse.ArgumentParser) -> None:
@@ -91,7 +117,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=epilog,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {VERSION}")
+    parser.add_argument("--version", action=_VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
     p = sub.add_parser("simulate", help="one deterministic simulation")
@@ -585,7 +611,13 @@ def _status(exc: Exception) -> int | None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``drillopt`` command; returns the exit status."""
+    """Run the ``drillopt`` command; returns the exit status.
+
+    Run as the program (``argv`` None: the console script or ``python -m drillopt``), a
+    ``report`` freezes the objects left when it has ended (:func:`gc.freeze`): the
+    interpreter's exit then does not search them for reference cycles (0.2 s of the 0.25 s it
+    took). Every file of the report is written and closed by then.
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -593,7 +625,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = exc.code
         return code if isinstance(code, int) else (0 if code is None else 2)
     try:
-        return int(args.func(args))
+        status = int(args.func(args))
+        if argv is None and args.command == "report":
+            import gc
+
+            gc.freeze()
+        return status
     except KeyboardInterrupt:
         _note(f"{_PROG}: interrupted")
         return 130

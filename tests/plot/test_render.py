@@ -29,8 +29,17 @@ def _figure(label: str = "a"):
 
 def _savefig(fig) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=plots.DPI)
+    fig.savefig(buf, format="png", dpi=plots.DPI, pil_kwargs=dict(plots.PNG_OPTIONS))
     return buf.getvalue()
+
+
+def _pixels(fig) -> np.ndarray:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    fig.dpi = plots.DPI
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba()).copy()
 
 
 def test_save_writes_what_savefig_writes(tmp_path):
@@ -40,6 +49,55 @@ def test_save_writes_what_savefig_writes(tmp_path):
     with mpl.rc_context({"savefig.bbox": "tight"}):  # not the defaults: savefig itself
         plots._save(_figure(), str(path))
         assert path.read_bytes() == _savefig(_figure())
+    assert plots.PNG_OPTIONS == {"compress_level": 1}  # imsave adds to the dict it is given
+
+
+def test_png_options_keep_the_pixels(tmp_path):
+    from PIL import Image
+
+    fast, default = tmp_path / "fast.png", tmp_path / "default.png"
+    plots._save(_figure(), str(fast))
+    _figure().savefig(default, format="png", dpi=plots.DPI)
+    assert fast.read_bytes() != default.read_bytes()
+    assert np.array_equal(np.asarray(Image.open(fast)), np.asarray(Image.open(default)))
+
+
+def test_shared_renderers_draw_what_new_canvases_draw(tmp_path):
+    renderers: dict = {}
+    figures = {"a": lambda: _figure("a"), "b": lambda: _figure("bb"), "c": lambda: _figure("a")}
+    wide = new_axes(None, figsize=(4.0, 2.0))  # another size: another renderer
+    wide.plot([1, 2, 3], label="$x$\non two lines")  # a line gap
+    wide.legend(fontsize=7)
+    wide.set_ylabel("y", fontsize=12)
+    figures["wide"] = lambda: wide.figure
+    for key, make in figures.items():
+        path = tmp_path / f"{key}.png"
+        plots._save(make(), str(path), renderers)
+        assert path.read_bytes() == _savefig(make()), key
+    assert len(renderers) == 2
+
+
+@pytest.mark.parametrize("log", [False, True])
+def test_inner_out_of_layout_and_title_change_no_pixel(log):
+    from drillopt.plot._common import inner_out_of_layout
+
+    def figure(helped: bool):
+        fig = _figure()
+        ax = fig.axes[0]
+        if not log:
+            ax.set_yscale("linear")
+        if helped:  # the title placed where matplotlib places it, the legend left out
+            ax.set_title("a title", y=1.0)
+            inner_out_of_layout(ax)
+        else:
+            ax.set_title("a title")
+        return fig
+
+    plain, helped = figure(False), figure(True)
+    assert np.array_equal(_pixels(plain), _pixels(helped))
+    ax = helped.axes[0]
+    assert ax.get_legend() is not None and not ax.get_legend().get_in_layout()
+    assert not any(spine.get_in_layout() for spine in ax.spines.values())
 
 
 def _jobs():

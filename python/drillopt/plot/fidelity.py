@@ -12,6 +12,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from drillopt.plot._common import inner_out_of_layout
+
 __all__ = ["plot_certificate", "plot_rom_error"]
 
 #: Metrics of the mean-model certificate figure and their labels.
@@ -59,7 +61,9 @@ def plot_rom_error(ds) -> Figure:
         ax.set_yticks(range(len(wobs)), [f"{w:g}" for w in wobs])
         ax.set_xlabel(r"$\omega_{RPM}$ [RPM]")
         ax.set_ylabel(r"$f_c$ [kN]")
-        ax.set_title(f"{label}: reduced vs full order [%]")
+        # y=1.0, where matplotlib would put it (fixed tick labels: no offset text above the
+        # axes), but not placed again at the draw (a full update of the y axis)
+        ax.set_title(f"{label}: reduced vs full order [%]", y=1.0)
         for (r, w), i in index.items():
             x, y = np.searchsorted(rpms, r), np.searchsorted(wobs, w)
             v = grid[y, x]
@@ -87,7 +91,7 @@ def plot_certificate(ds, metric: str = "fatigue_damage", ax=None) -> Figure:
     ``metric`` with its confidence interval, by the screening model (open) and by the model
     that decided (filled), with the limit dashed. One panel (``ax=`` to draw into one)."""
     if ax is None:
-        fig = Figure(figsize=(8.0, 4.5), layout="constrained")
+        fig = Figure(figsize=(8.0, 4.5), layout="tight")  # one axes: drillopt.plot._common
         ax = fig.subplots()
     else:
         fig = ax.figure
@@ -131,4 +135,5 @@ def plot_certificate(ds, metric: str = "fatigue_damage", ax=None) -> Figure:
         ],
         loc="best",
     )
+    inner_out_of_layout(ax)
     return fig

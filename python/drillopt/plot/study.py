@@ -11,6 +11,7 @@ anywhere.
 
 from __future__ import annotations
 
+import gc
 import os
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,13 @@ from matplotlib.lines import Line2D
 
 from drillopt import stats
 from drillopt._system import usable_cores
-from drillopt.plot._common import figure_of, new_axes, new_figure
+from drillopt.plot._common import (
+    SharedRendererCanvas,
+    figure_of,
+    inner_out_of_layout,
+    new_axes,
+    new_figure,
+)
 from drillopt.robust import FEASIBLE, INFEASIBLE, UNDECIDED
 
 __all__ = [
@@ -105,8 +112,12 @@ def _wob_lines(ds, values, lows=None, highs=None):
 
 
 def _new_ax(title: str, ylabel: str, ax: Axes | None) -> Axes:
-    ax = new_axes(ax, figsize=(6.4, 4.6))
-    ax.set_title(title, fontsize=10)
+    ax = new_axes(ax, figsize=(6.4, 4.6), layout="tight")
+    # y=1.0: where matplotlib puts the title unless top tick labels or a y offset text are
+    # in its way, and these axes have none at the top but a possible offset text at the left
+    # end, clear of a centred title. Placed by hand, it is not placed again (a full update
+    # of the y axis' ticks and labels) at each of the layout's measures and at the draw.
+    ax.set_title(title, fontsize=10, y=1.0)
     ax.set_xlabel(r"rotational speed at the top $\omega_{RPM}$ [RPM]")
     ax.set_ylabel(ylabel)
     ax.grid(True, alpha=0.3)
@@ -174,6 +185,7 @@ def line_plot(
         title_note = "error bars: confidence intervals"
         ax.text(0.01, 0.01, title_note, transform=ax.transAxes, fontsize=7, color="0.4")
     ax.legend(handles, labels, fontsize=8)
+    inner_out_of_layout(ax)
     return figure_of(ax)
 
 
@@ -244,6 +256,7 @@ def _map_plot(ds, status, optimum, title, ax: Axes | None) -> Figure:
     ax.set_xlim(rpm.min() - pad_r, rpm.max() + pad_r)
     ax.set_ylim(wob.min() - pad_w, wob.max() + pad_w)
     ax.grid(True, alpha=0.3)
+    inner_out_of_layout(ax)
     fig.legend(fontsize=7, loc="outside lower center", ncol=2)
     return fig
 
@@ -281,7 +294,7 @@ def convergence(source: Any) -> Figure | None:
     ok = np.asarray(ds.ok.values[m, i]) == 1
     level = float(ds.attrs.get("quantile_level", 0.9))
     conf = float(ds.attrs.get("confidence", 0.95))
-    fig, grid = new_figure(2, 2, figsize=(10, 6.5))
+    fig, grid = new_figure(2, 2, figsize=(10, 6.5), layout="tight")
     axes = grid.ravel()
     fig.suptitle(f"Monte Carlo convergence at the {where} ({model} model)", fontsize=10)
     panels = [
@@ -316,6 +329,7 @@ def convergence(source: Any) -> Figure | None:
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
+        inner_out_of_layout(ax)
     return fig
 
 
@@ -444,14 +458,34 @@ def figure_jobs(ds) -> dict[str, Any]:
 
 #: Resolution of the saved figures (dots per inch).
 DPI = 110
-#: Relative drawing cost of the slow figures (measured; the others count 1).
-_COST = {"rom_error": 3, "convergence": 3, "certificate": 2, "fig15": 2}
+#: Pillow's options for the PNG files: zlib level 1 instead of Pillow's default (6). The pixels
+#: are the same; the study's files are 4-10 % larger and encode in 40 % less time.
+PNG_OPTIONS: dict[str, Any] = {"compress_level": 1}
+#: Relative drawing cost of the slower figures (CPU time measured on the default study; the
+#: others count 1, about 0.2 s): :func:`render` starts with the slowest and ends with the
+#: quickest, so that its workers finish together.
+_COST = {
+    "rom_error": 5.0,
+    "convergence": 3.5,
+    "certificate": 1.8,
+    "fig15": 1.8,
+    "fig14": 1.5,
+    "fig16": 1.4,
+    "fig10": 1.3,
+    "fig09": 1.25,
+    "fig13": 1.15,
+    "stress_robust": 1.1,
+}
 
 _JOBS: dict[str, Any] = {}
+#: The Agg renderers of the figures drawn by :func:`render`, by (width, height, dpi); None
+#: outside :func:`render`.
+_RENDERERS: dict[tuple[int, int, float], Any] | None = None
 
 
-def _save(fig: Figure, path: str) -> None:
-    """``fig.savefig(path, dpi=DPI)`` (PNG), with one draw instead of two.
+def _save(fig: Figure, path: str, renderers: dict | None = None) -> None:
+    """``fig.savefig(path, dpi=DPI, pil_kwargs=PNG_OPTIONS)`` (PNG), with one draw instead of
+    two.
 
     ``savefig`` draws a figure that has a layout engine twice: once without rendering, to lay
     it out, then once more with the layout frozen, to render. Here the layout runs inside the
@@ -459,6 +493,12 @@ def _save(fig: Figure, path: str) -> None:
     byte for byte, without the second pass over every artist. Under non-default
     ``savefig.*`` rcParams (tight bounding box, transparency, colours) the figure goes through
     ``savefig`` itself.
+
+    With ``renderers`` (a dict) the figure is drawn by the renderer of its size in that dict,
+    shared with the figures drawn before it (:class:`~drillopt.plot._common.
+    SharedRendererCanvas`): the text metrics and the mathtext parses that matplotlib caches
+    per renderer are then computed once for all the figures instead of once per figure. The
+    pixels are the same.
     """
     import matplotlib as mpl
 
@@ -469,15 +509,22 @@ def _save(fig: Figure, path: str) -> None:
         or rc["savefig.facecolor"] != "auto"
         or rc["savefig.edgecolor"] != "auto"
     ):
-        fig.savefig(path, dpi=DPI)
+        fig.savefig(path, dpi=DPI, pil_kwargs=dict(PNG_OPTIONS))
         return
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.image import imsave
 
-    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    if renderers is not None:
+        canvas = SharedRendererCanvas(fig, renderers)
+    elif isinstance(fig.canvas, FigureCanvasAgg):
+        canvas = fig.canvas
+    else:
+        canvas = FigureCanvasAgg(fig)
     fig.dpi = DPI
     canvas.draw()
-    imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=DPI)
+    # a copy of the options: imsave adds the PNG metadata to the dict it is given
+    imsave(path, canvas.buffer_rgba(), format="png", origin="upper", dpi=DPI,
+           pil_kwargs=dict(PNG_OPTIONS))  # fmt: skip
 
 
 def _render(item: tuple[str, str]) -> str | None:
@@ -485,7 +532,7 @@ def _render(item: tuple[str, str]) -> str | None:
     fig = _JOBS[key]()
     if fig is None:
         return None
-    _save(fig, path)
+    _save(fig, path, _RENDERERS)
     return path
 
 
@@ -548,21 +595,34 @@ def render(jobs: dict[str, Any], paths: dict[str, Path], workers: int | None = N
     with several cores, in forked worker processes (the figures are independent), else (or
     without fork) here, one after the other. Returns ``{key: path}`` of the figures
     written."""
-    global _JOBS
-    # the slowest figures first, so that the workers finish together
+    global _JOBS, _RENDERERS
+    # the slowest figures first, the quickest last, so that the workers finish together
     items = sorted(((k, str(paths[k])) for k in jobs), key=lambda it: -_COST.get(it[0], 1))
     workers = min(len(items), usable_cores() if workers is None else workers)
     _JOBS = jobs
+    _RENDERERS = {}  # each worker fills its own copy
     try:
         ctx = _fork_context() if workers > 1 and len(items) > 2 else None
         if ctx is None:
             done = [_render(item) for item in items]
         else:
             _warm_up()  # fonts and the Agg renderer loaded once, before the fork
-            done = _render_forked(ctx, items, workers)
+            # The workers (forked in _render_forked) run without the cyclic garbage collector:
+            # its passes take 5-10 % of their time, for about 1 MB of reference cycles left
+            # per figure (a figure and its artists point to each other), freed when the
+            # worker ends. Nor do they write then to the pages of the objects they share with
+            # this process (copy-on-write).
+            enabled = gc.isenabled()
+            gc.disable()
+            try:
+                done = _render_forked(ctx, items, workers)
+            finally:
+                if enabled:
+                    gc.enable()
         return {k: Path(p) for (k, _), p in zip(items, done, strict=True) if p}
     finally:
         _JOBS = {}
+        _RENDERERS = None
 
 
 def plot_study(

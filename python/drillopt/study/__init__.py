@@ -21,6 +21,7 @@ decision rule), :mod:`~drillopt.study.fidelity` (the certificates), :mod:`~drill
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from drillopt.robust import (
     CONSTRAINT_NAMES,
@@ -33,9 +34,12 @@ from drillopt.robust import (
 )
 
 from .results import PAPER_DETERMINISTIC, PAPER_ROBUST, PointResult, StudyResult, best_feasible
-from .runner import run_study
-from .store import STUDY_NC, StoreError
 from .text import format_summary
+
+#: Names imported on first use (PEP 562): the runner and the store bring the executor, the
+#: journal and concurrent.futures, which a command that only reads a stored study
+#: (``drillopt report``) does without.
+_LAZY = {"run_study": ".runner", "STUDY_NC": ".store", "StoreError": ".store"}
 
 __all__ = [
     "CONSTRAINTS",
@@ -61,4 +65,16 @@ def load_study(out):
     """Open ``out/study.nc`` (loaded into memory)."""
     import xarray as xr
 
+    from .store import STUDY_NC
+
     return xr.load_dataset(Path(out) / STUDY_NC, engine="h5netcdf")
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _LAZY:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_LAZY[name], __name__), name)
+    globals()[name] = value  # imported once
+    return value
