@@ -79,13 +79,14 @@ def new_axes(
 
 
 def inner_out_of_layout(ax: Axes) -> None:
-    """Leave the legend and the spines of ``ax`` out of its figure's constrained layout.
+    """Leave the legend and the spines of ``ax`` out of its figure's layout (constrained or
+    tight).
 
     Both lie inside the axes' box (a legend placed in the axes, ``loc="best"`` or a corner;
     the spines, but for half a line width), so they do not move the layout; measuring them
-    does cost: the layout measures every axes twice per draw, the legend's best location is
-    searched over the data each time and each spine updates its axis' ticks. Call it once the
-    legend is made (a legend made later is measured again).
+    does cost: the layout measures every axes once (tight) or twice (constrained) per draw,
+    the legend's best location is searched over the data each time and each spine updates its
+    axis' ticks. Call it once the legend is made (a legend made later is measured again).
     """
     legend = ax.get_legend()
     if legend is not None:
