@@ -308,21 +308,20 @@ fn solve4(mut k: [f64; 16], mut r: [f64; 4]) -> [f64; 4] {
 #[inline(always)]
 fn changes(x: &[f64], y: &[f64]) -> (f64, f64) {
     let (mut change, mut largest, mut sum) = ([0.0f64; 8], [0.0f64; 8], [0.0f64; 8]);
-    for (a, b) in x.chunks_exact(8).zip(y.chunks_exact(8)) {
+    // `if x > m { x } else { m }`, not `f64::max`: one vector max (a NaN is the sum's to
+    // find), where `max` adds the handling of a NaN to every element.
+    let larger = |m: f64, x: f64| if x > m { x } else { m };
+    let ((xs, x_rest), (ys, y_rest)) = (x.as_chunks::<8>(), y.as_chunks::<8>());
+    for (a, b) in xs.iter().zip(ys) {
         for k in 0..8 {
-            change[k] = change[k].max((b[k] - a[k]).abs());
-            largest[k] = largest[k].max(b[k].abs());
+            change[k] = larger(change[k], (b[k] - a[k]).abs());
+            largest[k] = larger(largest[k], b[k].abs());
             sum[k] += b[k];
         }
     }
-    for (a, b) in x
-        .chunks_exact(8)
-        .remainder()
-        .iter()
-        .zip(y.chunks_exact(8).remainder())
-    {
-        change[0] = change[0].max((b - a).abs());
-        largest[0] = largest[0].max(b.abs());
+    for (a, b) in x_rest.iter().zip(y_rest) {
+        change[0] = larger(change[0], (b - a).abs());
+        largest[0] = larger(largest[0], b.abs());
         sum[0] += b;
     }
     let finite = sum.iter().sum::<f64>().is_finite();
@@ -593,23 +592,37 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
                 f0[c1] + g0[c1],
                 f1[c1] + g1[c1],
             ];
-            for i in (0..nb).filter(|&i| i != j) {
-                let (r0, r1) = (2 * i, 2 * i + 1);
-                let pd = mul2([p0[r0], p1[r0], p0[r1], p1[r1]], delta);
-                let r = [
-                    -f0[r0] - g0[r0] + pd[0],
-                    -f1[r0] - g1[r0] + pd[1],
-                    -f0[r1] - g0[r1] + pd[2],
-                    -f1[r1] - g1[r1] + pd[3],
-                ];
-                let x = if pair[i] && pair[j] {
-                    Sylvester::Pairs(recip[j * nb + i]).solve(r)
-                } else {
-                    Sylvester::new(canon[i], canon[j]).solve(r)
-                };
-                (n0[r0], n1[r0], n0[r1], n1[r1]) = (x[0], x[1], x[2], x[3]);
+            // row block i of the two columns of each, as pairs of rows (no bounds checks).
+            fn two(v: &[f64]) -> &[[f64; 2]] {
+                v.as_chunks::<2>().0
             }
-            (n0[c0], n1[c0], n0[c1], n1[c1]) = (0.0, 0.0, 0.0, 0.0);
+            let (n0, n1) = (n0.as_chunks_mut::<2>().0, n1.as_chunks_mut::<2>().0);
+            let rows = (two(p0).iter().zip(two(p1)))
+                .zip(two(f0).iter().zip(two(f1)))
+                .zip(two(g0).iter().zip(two(g1)))
+                .zip(n0.iter_mut().zip(n1.iter_mut()))
+                .zip(canon.iter().zip(&pair))
+                .zip(&recip[j * nb..(j + 1) * nb]);
+            for (i, row) in rows.enumerate() {
+                let ((((((p0i, p1i), (f0i, f1i)), (g0i, g1i)), (n0i, n1i)), (ci, pi)), rec) = row;
+                if i == j {
+                    (*n0i, *n1i) = ([0.0; 2], [0.0; 2]);
+                    continue;
+                }
+                let pd = mul2([p0i[0], p1i[0], p0i[1], p1i[1]], delta);
+                let r = [
+                    -f0i[0] - g0i[0] + pd[0],
+                    -f1i[0] - g1i[0] + pd[1],
+                    -f0i[1] - g0i[1] + pd[2],
+                    -f1i[1] - g1i[1] + pd[3],
+                ];
+                let x = if *pi && pair[j] {
+                    Sylvester::Pairs(*rec).solve(r)
+                } else {
+                    Sylvester::new(*ci, canon[j]).solve(r)
+                };
+                (*n0i, *n1i) = ([x[0], x[2]], [x[1], x[3]]);
+            }
             let pj = &mut p[2 * j * m..(2 * j + 2) * m];
             let (change, largest) = changes(pj, &column);
             pj.copy_from_slice(&column);
