@@ -461,20 +461,20 @@ DPI = 110
 #: Pillow's options for the PNG files: zlib level 1 instead of Pillow's default (6). The pixels
 #: are the same; the study's files are 4-10 % larger and encode in 40 % less time.
 PNG_OPTIONS: dict[str, Any] = {"compress_level": 1}
-#: Relative drawing cost of the slower figures (CPU time measured on the default study; the
-#: others count 1, about 0.2 s): :func:`render` starts with the slowest and ends with the
-#: quickest, so that its workers finish together.
+#: Relative drawing cost of the slower figures (CPU time on the default study with these
+#: layouts, the mean of four runs; the others count 1, about 0.2 s): :func:`render` starts with
+#: the slowest and ends with the quickest, so that its workers finish together.
 _COST = {
-    "rom_error": 5.0,
-    "convergence": 3.5,
-    "certificate": 1.8,
-    "fig15": 1.8,
-    "fig14": 1.5,
+    "rom_error": 5.2,
+    "convergence": 3.3,
+    "certificate": 2.1,
+    "fig15": 1.9,
     "fig16": 1.4,
+    "fig14": 1.35,
     "fig10": 1.3,
-    "fig09": 1.25,
-    "fig13": 1.15,
-    "stress_robust": 1.1,
+    "fig13": 1.25,
+    "fig09": 1.2,
+    "stress_robust": 1.2,
 }
 
 _JOBS: dict[str, Any] = {}

@@ -371,6 +371,12 @@ fn gap(ci: Canon, cj: Canon) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// the rows of a column `v` (even length) in pairs: row block `i` is `[v[2i], v[2i + 1]]`.
+#[inline(always)]
+fn row_pairs(v: &[f64]) -> &[[f64; 2]] {
+    v.as_chunks::<2>().0
+}
+
 /// column `c` of a column-major matrix of `m` rows.
 #[inline(always)]
 fn col(a: &[f64], m: usize, c: usize) -> &[f64] {
@@ -592,14 +598,13 @@ pub fn block_diagonalise_near(t: &[f64], m: usize, near: &MapForm) -> Result<Blo
                 f0[c1] + g0[c1],
                 f1[c1] + g1[c1],
             ];
-            // row block i of the two columns of each, as pairs of rows (no bounds checks).
-            fn two(v: &[f64]) -> &[[f64; 2]] {
-                v.as_chunks::<2>().0
-            }
+            // row block i of the two columns of each, as pairs of rows (no bounds checks); the
+            // zip is as long as its shortest part, so every part has the nb blocks.
+            debug_assert!(canon.len() == nb && pair.len() == nb && recip.len() == nb * nb);
             let (n0, n1) = (n0.as_chunks_mut::<2>().0, n1.as_chunks_mut::<2>().0);
-            let rows = (two(p0).iter().zip(two(p1)))
-                .zip(two(f0).iter().zip(two(f1)))
-                .zip(two(g0).iter().zip(two(g1)))
+            let rows = (row_pairs(p0).iter().zip(row_pairs(p1)))
+                .zip(row_pairs(f0).iter().zip(row_pairs(f1)))
+                .zip(row_pairs(g0).iter().zip(row_pairs(g1)))
                 .zip(n0.iter_mut().zip(n1.iter_mut()))
                 .zip(canon.iter().zip(&pair))
                 .zip(&recip[j * nb..(j + 1) * nb]);
