@@ -130,7 +130,7 @@ def name_addresses(functions: dict[str, Any]) -> dict[str, Any]:
         addrs = [k[4 : k.index(" ")] for k in keys]
         try:
             out = subprocess.run(
-                [tool, "-f", "-e", obj, *addrs],
+                [tool, "-f", "-C", "-e", obj, *addrs],
                 capture_output=True,
                 text=True,
                 check=True,
