@@ -44,6 +44,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
+from ab import _build  # noqa: E402  (a build is what ab.py takes)
 from cases import CASES  # noqa: E402
 
 # the child process: one Monte Carlo of the engine found on its sys.path, on one thread.
@@ -58,14 +59,6 @@ drillopt.monte_carlo(rpm, wob, samples=samples, seed=seed, config=config(case), 
 
 # a line of callgrind_annotate's function table: "1,234,567 (12.34%)  file:function [object]"
 _ROW = re.compile(r"^\s*([\d,]+)\s+\(\s*[\d.]+%\)\s+(.*?)\s*$")
-
-
-def _build(path: str) -> Path:
-    """The directory ``path`` as a build: it must hold ``drillopt/__init__.py``."""
-    p = Path(path).resolve()
-    if not (p / "drillopt" / "__init__.py").is_file():
-        raise SystemExit(f"{path}: no drillopt package there (expected {p}/drillopt/__init__.py)")
-    return p
 
 
 def _tools() -> tuple[str, str]:
