@@ -18,6 +18,13 @@ realization, and per function (its own instructions, code inlined into it includ
 over the source files the line tables name), the largest first; with two builds, both and
 their ratio.
 
+Realizations that share a batch (one loop, one lane each) share the cost of its law and
+Newton iteration, so a run's count per realization depends on its batch widths: for the
+models that run in batches give two multiples of the widest batch (AVX2: four lanes for the
+13- and 19-mode models, ``--counts 4 12``; eight for the full-order model, ``--counts 8 24``).
+The 30 + 60-mode model runs one realization at a time (its coefficients fill the L1 cache),
+so any two counts do (the default, ``1 3``).
+
 Why count instructions: on the project's VMs a wall or CPU time varies by 15 to 50 % from one
 minute to the next, an instruction count hardly at all (two runs of one build, 2026-12-21,
 30 + 60 modes at 120 RPM / 105 kN: 240.1 and 240.5 M per realization). It is not a time: a
@@ -242,7 +249,8 @@ def main(argv: list[str] | None = None) -> int:
         nargs=2,
         default=(1, 3),
         metavar=("N1", "N2"),
-        help="realizations of the two runs, N1 < N2 (default 1 3)",
+        help="realizations of the two runs, N1 < N2 (default 1 3; a batched model: multiples"
+        " of its batch, e.g. 4 12)",
     )
     ap.add_argument("--rpm", type=float, default=120.0, help="top speed [RPM] (default 120)")
     ap.add_argument("--wob", type=float, default=105.0, help="weight on bit [kN] (default 105)")
