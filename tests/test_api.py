@@ -410,6 +410,22 @@ def mc6() -> drillopt.MonteCarloResult:
     return drillopt.monte_carlo(RPM, WOB_KN, 6, 7, short_config(), threads=1)
 
 
+def test_monte_carlo_without_the_displacement_norm(mc6):
+    """Leaving out conv(n_s)'s norm changes no other metric's bits."""
+    b = drillopt.monte_carlo(RPM, WOB_KN, 6, 7, short_config(), threads=2,
+                             displacement_norm=False)  # fmt: skip
+    assert np.isfinite(mc6.metrics["displacement_norm_integral"]).all()
+    assert np.isnan(b.metrics["displacement_norm_integral"]).all()
+    assert b.ok.all() and b.summary == mc6.summary
+    for key in mc6.metrics:
+        if key not in UNSTABLE and key != "displacement_norm_integral":
+            np.testing.assert_array_equal(mc6.metrics[key], b.metrics[key], err_msg=key)
+    raises_fast(
+        lambda: drillopt.monte_carlo(RPM, WOB_KN, 1000, 0, displacement_norm="no"),
+        "displacement_norm",
+    )
+
+
 def test_monte_carlo_structure(mc6):
     sim = drillopt.simulate(RPM, WOB_KN, short_config())
     assert set(mc6.metrics) == set(sim.metrics)

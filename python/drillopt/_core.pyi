@@ -62,6 +62,7 @@ def monte_carlo(
     threads: int | None = None,
     progress: Callable[[int], None] | None = None,
     keep_bit_speed: int = 0,
+    displacement_norm: bool = True,
 ) -> dict[str, object]:
     """Realizations ``first .. first + count`` of the stochastic model (rayon, GIL released).
 
@@ -69,7 +70,9 @@ def monte_carlo(
     "failed": [(index, message), ...], "time": array (nt,), "bit_speed": array (k, nt)}``
     where ``bit_speed`` holds the decimated bit speed of the first ``keep_bit_speed``
     realizations of the chunk. ``progress(done)`` is called from the calling thread about
-    every 0.1 s. Ctrl-C cancels within a second and raises KeyboardInterrupt."""
+    every 0.1 s. Ctrl-C cancels within a second and raises KeyboardInterrupt. With
+    ``displacement_norm=False`` the metric ``displacement_norm_integral`` (for conv(n_s)) is
+    NaN and not computed; every other metric has the same bits."""
 
 def preset_json(name: str) -> str:
     """The engine sections of preset ``name`` ("paper" or "default") as a JSON object."""

@@ -412,6 +412,7 @@ def monte_carlo(
     first: int = 0,
     keep_bit_speed: int = 0,
     max_samples: int = 0,
+    displacement_norm: bool = True,
 ) -> MonteCarloResult:
     """Run realizations of the stochastic model at one operating point.
 
@@ -445,6 +446,11 @@ def monte_carlo(
         its limit (``config.limits``), run more realizations in doubling rounds
         (:func:`drillopt.robust.sample_schedule`) up to ``max_samples`` in all. The result
         holds every realization run; ``samples`` is their number.
+    displacement_norm : bool
+        Compute ``displacement_norm_integral`` (m^2 s + rad^2 s, the paper's conv(n_s),
+        Fig. 11). With False that metric is NaN and not computed (about a fifth of a
+        30 + 60-mode realization, a few percent of a 19-mode one); every other metric has
+        the same bits.
 
     Returns
     -------
@@ -463,6 +469,10 @@ def monte_carlo(
     if threads is not None:
         threads = check_int("threads", threads, 1)
     max_samples = check_int("max_samples", max_samples, 0)
+    if not isinstance(displacement_norm, (bool, np.bool_)):
+        raise InvalidParameterError(
+            f"displacement_norm: must be True or False, got {displacement_norm!r}"
+        )
     try:
         sizes = robust.sample_schedule(samples, max_samples)
     except ValueError:
@@ -487,6 +497,7 @@ def monte_carlo(
             engine.monte_carlo(
                 params, rpm_f, wob_kn * 1e3, first + done, n - done, seed, threads,
                 None if progress is None else report, keep if not parts else 0,
+                bool(displacement_norm),
             )
         )  # fmt: skip
         done = n

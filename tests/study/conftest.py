@@ -80,6 +80,7 @@ def make_fake_engine(fail_at=None, spread=0.02, structural=1.0):
     dispersion)."""
     mod = types.ModuleType("drillopt.api")
     calls = {"simulate": [], "monte_carlo": []}
+    norm_calls: list[bool] = []  # the displacement_norm of each monte_carlo call
     fail_at = fail_at or {}
 
     def simulate(rpm, wob, config=None):
@@ -88,11 +89,12 @@ def make_fake_engine(fail_at=None, spread=0.02, structural=1.0):
         return Sim(base_metrics(rpm, wob, cfg), {})
 
     def monte_carlo(rpm, wob, samples, seed, config=None, threads=None, progress=None, first=0,
-                    keep_bit_speed=0):  # fmt: skip
+                    keep_bit_speed=0, displacement_norm=True):  # fmt: skip
         cfg = config or Config.default()
         u = cfg.uncertainty
         delta = u.mass + u.damping + u.stiffness
         calls["monte_carlo"].append((rpm, wob, cfg.model.kind, delta > 0, samples, seed, first))
+        norm_calls.append(displacement_norm)
         base = base_metrics(rpm, wob, cfg)
         out = {k: np.empty(samples) for k in KEYS}
         ok = np.ones(samples, bool)
@@ -122,6 +124,7 @@ def make_fake_engine(fail_at=None, spread=0.02, structural=1.0):
     mod.simulate = simulate
     mod.monte_carlo = monte_carlo
     mod.calls = calls
+    mod.norm_calls = norm_calls
     return mod
 
 

@@ -56,6 +56,21 @@ def test_rows_bands_and_best(tmp_path, fake_engine, cfg):
     )
 
 
+def test_the_envelope_leaves_out_the_displacement_norm_and_the_study_does_not(
+    tmp_path, fake_engine, cfg
+):
+    """The envelope's realizations skip conv(n_s)'s norm; the study's keep it."""
+    from drillopt.study import run_study
+
+    run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)
+    asked = fake_engine.norm_calls
+    assert asked and not any(asked)
+    fake_engine.norm_calls.clear()
+    run_study(cfg, tmp_path / "s", progress=False)
+    asked = fake_engine.norm_calls
+    assert asked and all(asked)
+
+
 def test_resume_computes_nothing_more(tmp_path, make_engine, cfg):
     eng = make_engine()
     run_envelope(cfg, tmp_path / "e", settings=SETTINGS, progress=False)

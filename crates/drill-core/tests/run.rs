@@ -87,6 +87,44 @@ fn batches_give_the_bits_of_single_runs() {
 }
 
 #[test]
+fn without_the_displacement_norm_every_other_metric_keeps_its_bits() {
+    // the paper's free-free 13 modes, the default clamped-top 19 modes and the full-order
+    // model (random law only), in batches and one by one: the norm is NaN, not computed, and
+    // every other metric is the bits of the run that takes it.
+    let mut full_law = short(default());
+    full_law.model.kind = ModelKind::Full;
+    full_law.uncertainty.mass = 0.0;
+    full_law.uncertainty.damping = 0.0;
+    full_law.uncertainty.stiffness = 0.0;
+    for (case, p) in [
+        ("13 modes", short(paper())),
+        ("19 modes", short(default())),
+        ("full order", full_law),
+    ] {
+        for batch in [true, false] {
+            let run = |norm: bool| {
+                let mut opts = McOptions::new(0, 5, 2010, Some(2));
+                opts.batch = batch;
+                opts.displacement_norm = norm;
+                mc_with(&p, &opts).results
+            };
+            let (with, without) = (run(true), run(false));
+            for (i, (a, b)) in with.iter().zip(&without).enumerate() {
+                let (a, b) = (strip(*a.as_ref().unwrap()), strip(*b.as_ref().unwrap()));
+                let at = format!("{case}, batch {batch}, realization {i}");
+                assert!(a.displacement_norm_integral > 0.0, "{at}");
+                assert!(b.displacement_norm_integral.is_nan(), "{at}");
+                for ((key, x), (_, y)) in a.pairs().into_iter().zip(b.pairs()) {
+                    if key != "displacement_norm_integral" {
+                        assert_eq!(x.to_bits(), y.to_bits(), "{at}: {key}");
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
 fn speeds_side_by_side_give_the_bits_of_each_run_alone() {
     // eleven speeds of the full-order model in both bases (a group of eight lanes, one of two,
     // one alone), with the histories; a speed out of range fails alone (its group then runs

@@ -110,7 +110,7 @@ fn output_dict<'py>(py: Python<'py>, out: McOutput, first: usize) -> PyResult<Bo
     Ok(d)
 }
 
-/// monte_carlo(params_json: str, rpm: float, wob: float, first: int, count: int, seed: int, threads: int | None = None, progress: Callable[[int], None] | None = None, keep_bit_speed: int = 0) -> dict[str, object]
+/// monte_carlo(params_json: str, rpm: float, wob: float, first: int, count: int, seed: int, threads: int | None = None, progress: Callable[[int], None] | None = None, keep_bit_speed: int = 0, displacement_norm: bool = True) -> dict[str, object]
 ///
 /// Realizations ``first .. first + count`` of the stochastic model (rayon, GIL released).
 ///
@@ -118,9 +118,11 @@ fn output_dict<'py>(py: Python<'py>, out: McOutput, first: usize) -> PyResult<Bo
 /// "failed": [(index, message), ...], "time": array (nt,), "bit_speed": array (k, nt)}``
 /// where ``bit_speed`` holds the decimated bit speed of the first ``keep_bit_speed``
 /// realizations of the chunk. ``progress(done)`` is called from the calling thread about
-/// every 0.1 s. Ctrl-C cancels within a second and raises KeyboardInterrupt.
+/// every 0.1 s. Ctrl-C cancels within a second and raises KeyboardInterrupt. With
+/// ``displacement_norm=False`` the metric ``displacement_norm_integral`` (for conv(n_s)) is
+/// NaN and not computed; every other metric has the same bits.
 #[pyfunction]
-#[pyo3(signature = (params_json, rpm, wob, first, count, seed, threads=None, progress=None, keep_bit_speed=0))]
+#[pyo3(signature = (params_json, rpm, wob, first, count, seed, threads=None, progress=None, keep_bit_speed=0, displacement_norm=true))]
 // the Python signature, kept for compatibility.
 #[allow(clippy::too_many_arguments)]
 pub fn monte_carlo<'py>(
@@ -134,10 +136,12 @@ pub fn monte_carlo<'py>(
     threads: Option<usize>,
     progress: Option<Py<PyAny>>,
     keep_bit_speed: usize,
+    displacement_norm: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
     let params = parse(params_json)?;
     let opts = McOptions {
         keep_bit_speed,
+        displacement_norm,
         ..McOptions::new(first, count, seed, threads)
     };
     let (done, cancel) = (AtomicUsize::new(0), AtomicBool::new(false));

@@ -25,6 +25,11 @@ growable, crash-safe) and Dask execution. What differs:
 
 The deterministic envelope is the same construction on the deterministic runs of the model
 that decides the deterministic problem (``study.deterministic_model``).
+
+The envelope's realizations leave out the displacement norm (``displacement_norm_integral``
+is NaN in ``envelope.nc``): it serves only the paper's ``conv(n_s)`` (Fig. 11, not drawn
+here), and at 30 + 60 modes, the model that decides the frontier, it is about a fifth of a
+realization. Every other metric has the bits it has with the norm.
 """
 
 from __future__ import annotations
@@ -364,7 +369,7 @@ def run_envelope(
     ) as (store, executor, version, show):  # fmt: skip
         runner = _Runner(
             run_cfg, store, executor, robust=not deterministic_only, show=show,
-            futility=bool(st.futility), grow_unsettled=False,
+            futility=bool(st.futility), grow_unsettled=False, displacement_norm=False,
         )  # fmt: skip
         runner.add(grid_points(st.rpm, st.wob), 0)
         runner.compute(frontier_strategy)

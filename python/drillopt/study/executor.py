@@ -99,7 +99,8 @@ class DetJob:
 
 @dataclass(frozen=True)
 class McJob:
-    """Realizations ``first .. first + count`` of model ``model`` at ``key``."""
+    """Realizations ``first .. first + count`` of model ``model`` at ``key``; without
+    ``displacement_norm`` their ``displacement_norm_integral`` is NaN (not computed)."""
 
     key: tuple[float, float]
     model: str
@@ -107,6 +108,7 @@ class McJob:
     seed: int
     first: int
     count: int
+    displacement_norm: bool = True
 
 
 @functools.lru_cache(maxsize=32)
@@ -180,10 +182,14 @@ def mc_task(
     count: int,
     threads: int | None,
     progress: Any = None,
+    displacement_norm: bool = True,
 ) -> dict[str, Any]:
     """Realizations ``first .. first + count`` at ``(rpm, wob)``: ``{"metrics": {key: array},
-    "ok": bool array, "failures": [(index, seed, message)], "kernel": str}``."""
+    "ok": bool array, "failures": [(index, seed, message)], "kernel": str}``; without
+    ``displacement_norm`` the metric ``displacement_norm_integral`` is NaN."""
     config = _as_config(cfg_json)
+    # (the keyword only when it is off: an engine without it still runs the default)
+    extra = {} if displacement_norm else {"displacement_norm": False}
     mc = _engine().monte_carlo(
         rpm=float(rpm),
         wob=float(wob),
@@ -193,6 +199,7 @@ def mc_task(
         threads=threads,
         progress=progress,
         first=int(first),
+        **extra,
     )
     return {
         "metrics": {k: np.asarray(v, dtype=np.float64) for k, v in mc.metrics.items()},
@@ -293,6 +300,7 @@ class LocalExecutor:
             return mc_task(
                 job.cfg_json, job.key[0], job.key[1], job.seed, job.first, job.count, 1,
                 progress=progress if bar.bar is not None else None,
+                displacement_norm=job.displacement_norm,
             )  # fmt: skip
 
         try:
@@ -307,6 +315,7 @@ class LocalExecutor:
                 raw = mc_task(
                     j.cfg_json, j.key[0], j.key[1], j.seed, j.first, j.count, self.threads,
                     progress=bar if bar.bar is not None else None,
+                    displacement_norm=j.displacement_norm,
                 )  # fmt: skip
             finally:
                 bar.close()
@@ -341,8 +350,13 @@ def _dask_det(cfg_json: str, rpms: list[float], wob: float) -> list[dict[str, An
     return det_speeds_task(cfg_json, rpms, wob)
 
 
-def _dask_mc(cfg_json, rpm, wob, seed, first, count, threads) -> dict[str, Any]:
-    return mc_task(cfg_json, rpm, wob, seed, first, count, threads or _worker_threads())
+def _dask_mc(
+    cfg_json, rpm, wob, seed, first, count, threads, displacement_norm=True
+) -> dict[str, Any]:
+    return mc_task(
+        cfg_json, rpm, wob, seed, first, count, threads or _worker_threads(),
+        displacement_norm=displacement_norm,
+    )  # fmt: skip
 
 
 def _worker_identity() -> tuple[str, str]:
@@ -438,6 +452,8 @@ class DaskExecutor:
         key = f"drillopt-{kind}-{self.fingerprint[:16]}-{job.model}-rpm{r}-wob{w}"
         if kind == "mc":
             key += f"-{job.seed}-{first}-{count}"
+            if not job.displacement_norm:
+                key += "-nonorm"
         return key
 
     def _run(self, submissions: list[tuple[Any, Any, int]], total: dict[int, int], jobs):
@@ -489,7 +505,8 @@ class DaskExecutor:
                 count = min(self.chunk, j.first + j.count - first)
                 f = self.client.submit(
                     _dask_mc, j.cfg_json, j.key[0], j.key[1], j.seed, first, count, self.threads,
-                    key=self._key("mc", j, first, count), retries=DASK_RETRIES,
+                    j.displacement_norm, key=self._key("mc", j, first, count),
+                    retries=DASK_RETRIES,
                     priority=len(jobs) - n,
                 )  # fmt: skip
                 subs.append((f, n, first))

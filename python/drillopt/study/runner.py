@@ -65,8 +65,11 @@ class _Runner:
         show: bool,
         futility: bool = False,
         grow_unsettled: bool = True,
+        displacement_norm: bool = True,
     ):
         self.config = config
+        # whether the realizations take the displacement norm (conv(n_s)); NaN without it
+        self.displacement_norm = displacement_norm
         self.store = store
         self.executor = executor
         self.robust = robust
@@ -163,7 +166,9 @@ class _Runner:
             self.store.check(r.key, "mc", r.model, spec.fingerprint, p.seed)
             cfg_json = json.dumps(spec.config.to_dict())
             for first, count in self._sample(r.key, r.model).missing(r.n):
-                jobs.append(McJob(r.key, r.model, cfg_json, p.seed, first, count))
+                jobs.append(
+                    McJob(r.key, r.model, cfg_json, p.seed, first, count, self.displacement_norm)
+                )
         t_last = time.perf_counter()
         for job, raw in self.executor.monte_carlo(jobs):
             name = "screening" if job.model == "reduced" else "escalation"

@@ -82,6 +82,10 @@ pub struct Schedule {
     pub last: usize,
     pub every: usize,
     pub history: bool,
+    /// whether the window's checkpoints take the displacement norm (the integral of
+    /// `‖ū‖²` of the paper's `conv(n_s)`); without it that metric is NaN and a reduced model's
+    /// spectral step builds no norm map.
+    pub norm: bool,
 }
 
 impl Schedule {

@@ -178,7 +178,7 @@ struct Shared {
 /// ([`crate::modal::NormFrame`]): the norm of a checkpoint in one product with `z`, fused
 /// multiply-adds in the vector kernels (not the bits of the norm from `q`: the same to
 /// round-off).
-#[derive(Debug)]
+#[derive(Debug, Default)]
 struct NormMap {
     rows: RowGroups,
     constant: Vec<f64>,
@@ -421,17 +421,20 @@ impl SpectralStepper {
             slope[k] += rb;
         }
         // the displacement norm's coordinates y = Lᵀ q - Ω t w of q_{n+1} as a map of z:
-        // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w.
-        let recon0: Vec<f64> = af.iter().map(|x| qdt * x).collect();
-        let recon1: Vec<f64> = at_omega.iter().map(|x| qdt * x).collect();
-        let recon_g: [Vec<f64>; 2] =
-            std::array::from_fn(|k| g[k].iter().map(|x| qdt * x).collect());
-        let frame = norm.ok_or_else(|| {
-            DrillError::Numerical(
-                "the spectral step needs the norm frame of a reduced model".into(),
-            )
-        })?;
-        let mut norm = {
+        // Lᵀ R Q z + Lᵀ (r_0 + r_1 t + Δt²/4 G f) - Ω t w. without the norm (no checkpoint
+        // takes it), no map and none of its products.
+        let norm = if !schedule.norm {
+            NormMap::default()
+        } else {
+            let frame = norm.ok_or_else(|| {
+                DrillError::Numerical(
+                    "the spectral step needs the norm frame of a reduced model".into(),
+                )
+            })?;
+            let recon0: Vec<f64> = af.iter().map(|x| qdt * x).collect();
+            let recon1: Vec<f64> = at_omega.iter().map(|x| qdt * x).collect();
+            let recon_g: [Vec<f64>; 2] =
+                std::array::from_fn(|k| g[k].iter().map(|x| qdt * x).collect());
             let up = |i: usize, v: &dyn Fn(usize) -> f64| -> f64 {
                 (i..n).map(|k| frame.upper[i * n + k] * v(k)).sum()
             };
@@ -455,7 +458,7 @@ impl SpectralStepper {
             };
             // each row in the memory order of `BlockState::z` (per chunk, LANES first then
             // LANES second components).
-            NormMap {
+            let mut map = NormMap {
                 rows: RowGroups::new(n, 2 * nb, |i, p| {
                     let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
                     lrq(i, ch * LANES + l, comp)
@@ -467,19 +470,20 @@ impl SpectralStepper {
                 force: std::array::from_fn(|f| (0..n).map(|i| up(i, &|k| recon_g[f][k])).collect()),
                 omega_top,
                 rest: frame.rest,
+            };
+            {
+                // the staged z_{n-1} = z' + α + β t_{n-1}, read at t_n: the same shift.
+                let mut ga = vec![0.0; n];
+                let mut gb = vec![0.0; n];
+                map.rows.dots(&flat_z(&steady.alpha), &mut ga);
+                map.rows.dots(&flat_z(&steady.beta), &mut gb);
+                for i in 0..n {
+                    map.constant[i] += ga[i] - dt * gb[i];
+                    map.slope[i] += gb[i];
+                }
             }
+            map
         };
-        {
-            // the staged z_{n-1} = z' + α + β t_{n-1}, read at t_n: the same shift.
-            let mut ga = vec![0.0; n];
-            let mut gb = vec![0.0; n];
-            norm.rows.dots(&flat_z(&steady.alpha), &mut ga);
-            norm.rows.dots(&flat_z(&steady.beta), &mut gb);
-            for i in 0..n {
-                norm.constant[i] += ga[i] - dt * gb[i];
-                norm.slope[i] += gb[i];
-            }
-        }
 
         // block k goes to lane k % LANES of chunk k / LANES.
         let chunks = nb / LANES;
@@ -575,6 +579,10 @@ impl SpectralStepper {
     /// this stepper for a run with `schedule` and `kernel` (the coefficients do not depend on
     /// them).
     pub fn for_run(&self, schedule: Schedule, kernel: Kernel) -> Self {
+        debug_assert!(
+            !schedule.norm || self.shared.norm.rows.rows() == self.shared.n,
+            "a stepper built without the displacement norm runs without it"
+        );
         Self {
             schedule,
             kernel,

@@ -34,7 +34,8 @@ pub struct Metrics {
     pub stick_fraction: f64,
     /// drilled length `p_d` in the window (m).
     pub drilled_length: f64,
-    /// `∫ ‖ū‖² dt` over the window (m² s), for `conv(n_s)` of Fig. 11.
+    /// `∫ ‖ū‖² dt` over the window (m² s), for `conv(n_s)` of Fig. 11; NaN for a run
+    /// without the displacement norm ([`crate::run::McOptions::displacement_norm`]).
     pub displacement_norm_integral: f64,
     /// largest number of Newton iterations in one step.
     pub newton_iterations_max: f64,

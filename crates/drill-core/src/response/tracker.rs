@@ -231,7 +231,7 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
     #[inline(always)]
     pub fn checkpoint(&self, step: usize) -> bool {
         let s = &self.schedule;
-        self.phase == 0 && step >= s.first && step <= s.last
+        s.norm && self.phase == 0 && step >= s.first && step <= s.last
     }
 
     /// whether the norms of the checkpoints kept so far should be taken now: [`STAGED`] of
@@ -314,7 +314,7 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
                     self.push(l, t, out);
                 }
             }
-            if in_window {
+            if in_window && self.schedule.norm {
                 self.pending.push(t);
             }
         }
@@ -334,7 +334,11 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
             sum_force: self.sum_force.lane(l),
             bounce: self.bounce.lane(l) as usize,
             stick: self.stick.lane(l) as usize,
-            norm_integral: self.norm_integral[l],
+            norm_integral: if self.schedule.norm {
+                self.norm_integral[l]
+            } else {
+                f64::NAN
+            },
             newton_iterations_max,
         };
         let model = self.models[l];

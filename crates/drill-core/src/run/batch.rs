@@ -12,7 +12,7 @@ use std::sync::atomic::AtomicBool;
 
 use super::setup::{bit_solver, dense_system, mean_map, output_rows, tri_system, Run, Start};
 use super::time_loop::{Lane, TimeLoop};
-use super::{run_with, Record, RunOptions, Simulation};
+use super::{run_with, Record, RunOptions, Simulation, StepForm};
 use crate::bitrock::BitRock;
 use crate::error::Result;
 use crate::kernels::blocks::{Blocks, LANES};
@@ -92,23 +92,28 @@ pub fn run_batch(
     records: &[Record],
     cancel: Option<&AtomicBool>,
 ) -> Vec<Result<Simulation>> {
-    match kernels::active() {
-        Ok(kernel) => run_batch_with(params, model, germs, records, cancel, kernel, None),
-        Err(e) => germs.iter().map(|_| Err(e.clone())).collect(),
-    }
+    let options = RunOptions::default();
+    run_batch_with(params, model, germs, records, cancel, options, None)
 }
 
-/// [`run_batch`] with `kernel`, in groups of at most `lanes` (`None`: [`widest`]).
+/// [`run_batch`] with `options` (its kernel, and whether the runs take the displacement
+/// norm; its step form is not read: a batch takes the spectral step), in groups of at most
+/// `lanes` (`None`: [`widest`]).
 pub(crate) fn run_batch_with(
     params: &Params,
     model: &DynamicModel,
     germs: &[Germs],
     records: &[Record],
     cancel: Option<&AtomicBool>,
-    kernel: Kernel,
+    options: RunOptions,
     lanes: Option<usize>,
 ) -> Vec<Result<Simulation>> {
     assert_eq!(germs.len(), records.len(), "one record per realization");
+    let kernel = match options.kernel() {
+        Ok(kernel) => kernel,
+        Err(e) => return germs.iter().map(|_| Err(e.clone())).collect(),
+    };
+    let norm = !options.skip_displacement_norm;
     let widest = lanes.unwrap_or_else(|| widest(kernel, model));
     let mut out = Vec::with_capacity(germs.len());
     let mut i = 0;
@@ -116,17 +121,17 @@ pub(crate) fn run_batch_with(
         let n = next_group(germs.len() - i, widest);
         let (g, r) = (&germs[i..i + n], &records[i..i + n]);
         let together = match n {
-            8 => group::<Lanes<8>, 8>(params, model, g, r, cancel, kernel).map(Vec::from),
-            BATCH => {
-                group::<Lanes<BATCH>, BATCH>(params, model, g, r, cancel, kernel).map(Vec::from)
-            }
-            2 => group::<Lanes<2>, 2>(params, model, g, r, cancel, kernel).map(Vec::from),
+            8 => group::<Lanes<8>, 8>(params, model, (g, r, norm), cancel, kernel).map(Vec::from),
+            BATCH => group::<Lanes<BATCH>, BATCH>(params, model, (g, r, norm), cancel, kernel)
+                .map(Vec::from),
+            2 => group::<Lanes<2>, 2>(params, model, (g, r, norm), cancel, kernel).map(Vec::from),
             _ => None,
         };
         out.extend(together.unwrap_or_else(|| {
             let options = RunOptions {
                 kernel: Some(kernel),
-                ..RunOptions::default()
+                form: StepForm::Auto,
+                ..options
             };
             g.iter()
                 .zip(r)
@@ -138,14 +143,13 @@ pub(crate) fn run_batch_with(
     out
 }
 
-/// the `N` realizations of `germs` in the lanes of one loop, or `None` when they cannot run
-/// together (a dense step, a law random in some only, structural germs on the full-order
-/// model).
+/// the `N` realizations of `germs` (recording `records`, with the displacement norm when
+/// `norm`) in the lanes of one loop, or `None` when they cannot run together (a dense step, a
+/// law random in some only, structural germs on the full-order model).
 fn group<R: Pack<N>, const N: usize>(
     params: &Params,
     model: &DynamicModel,
-    germs: &[Germs],
-    records: &[Record],
+    (germs, records, norm): (&[Germs], &[Record], bool),
     cancel: Option<&AtomicBool>,
     kernel: Kernel,
 ) -> Option<[Result<Simulation>; N]> {
@@ -156,6 +160,7 @@ fn group<R: Pack<N>, const N: usize>(
             model,
             germs,
             records,
+            norm,
             cancel,
             pack: PhantomData,
         },
@@ -169,6 +174,7 @@ struct Group<'g, R, const N: usize> {
     model: &'g DynamicModel,
     germs: &'g [Germs],
     records: &'g [Record],
+    norm: bool,
     cancel: Option<&'g AtomicBool>,
     pack: PhantomData<R>,
 }
@@ -183,10 +189,11 @@ impl<R: Pack<N>, const N: usize> Task for Group<'_, R, N> {
             model,
             germs,
             records,
+            norm,
             cancel,
             ..
         } = self;
-        group_in::<R, N>(params, model, germs, records, cancel, kernel)
+        group_in::<R, N>(params, model, (germs, records, norm), cancel, kernel)
     }
 }
 
@@ -194,8 +201,7 @@ impl<R: Pack<N>, const N: usize> Task for Group<'_, R, N> {
 fn group_in<R: Pack<N>, const N: usize>(
     params: &Params,
     model: &DynamicModel,
-    germs: &[Germs],
-    records: &[Record],
+    (germs, records, norm): (&[Germs], &[Record], bool),
     cancel: Option<&AtomicBool>,
     kernel: Kernel,
 ) -> Option<[Result<Simulation>; N]> {
@@ -216,7 +222,8 @@ fn group_in<R: Pack<N>, const N: usize>(
             .map(|(g, &record)| {
                 let law = BitRock::new(&params.bit_rock, g.bit_rock);
                 let s0 = Start::new(model, &sys, &law);
-                let run = Run::new(params, model, &rows, record, cancel);
+                let run =
+                    Run::new(params, model, &rows, record, cancel).with_displacement_norm(norm);
                 let solver = bit_solver(params, model, &sys, law);
                 Lane { run, solver, s0 }
             })
@@ -235,7 +242,7 @@ fn group_in<R: Pack<N>, const N: usize>(
         let law = BitRock::new(&params.bit_rock, g.bit_rock);
         let sys = dense_system(model, omega, *rigid, g, dt).ok()?;
         let s0 = Start::new(model, &sys, &law);
-        let run = Run::new(params, model, &rows, record, cancel);
+        let run = Run::new(params, model, &rows, record, cancel).with_displacement_norm(norm);
         let drive = run.drive();
         let near = mean_map(model, omega, *rigid, &drive);
         let stepper = SpectralStepper::near(&sys, &drive, &s0.state, kernel, near).ok()?;

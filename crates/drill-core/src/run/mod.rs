@@ -121,12 +121,17 @@ pub enum StepForm {
     Dense,
 }
 
-/// the choices of a run that do not change its result beyond round-off.
+/// the choices of a run that do not change its result beyond round-off, and one that leaves
+/// out a metric.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct RunOptions {
     pub form: StepForm,
     /// the kernel; `None`: [`kernels::active`].
     pub kernel: Option<Kernel>,
+    /// leave out the displacement norm (`displacement_norm_integral` is then NaN, for
+    /// `conv(n_s)` only; every other metric keeps its bits). at 30 + 60 modes the norm is
+    /// about a fifth of a realization.
+    pub skip_displacement_norm: bool,
 }
 
 impl RunOptions {
@@ -167,6 +172,7 @@ pub fn run_with(
             record,
             cancel,
             form: options.form,
+            norm: !options.skip_displacement_norm,
         },
     )
 }
@@ -180,6 +186,7 @@ struct Single<'s> {
     record: Record,
     cancel: Option<&'s AtomicBool>,
     form: StepForm,
+    norm: bool,
 }
 
 impl Task for Single<'_> {
@@ -194,11 +201,12 @@ impl Task for Single<'_> {
             record,
             cancel,
             form,
+            norm,
         } = self;
         let dt = params.integration.time_step;
         let law = BitRock::new(&params.bit_rock, germs.bit_rock);
         let rows = output_rows(model);
-        let run = Run::new(params, model, &rows, record, cancel);
+        let run = Run::new(params, model, &rows, record, cancel).with_displacement_norm(norm);
         let drive = run.drive();
         match &model.structure {
             Structure::Modal { omega, rigid, .. } => {

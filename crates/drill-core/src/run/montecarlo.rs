@@ -37,10 +37,15 @@ pub struct McOptions {
     pub lanes: Option<usize>,
     /// the kernel of every realization; `None`: [`crate::kernels::active`] at the start.
     pub kernel: Option<Kernel>,
+    /// take the displacement norm (`displacement_norm_integral`, for `conv(n_s)`); without it
+    /// that metric is NaN and every other one has the same bits (at 30 + 60 modes the norm is
+    /// about a fifth of a realization).
+    pub displacement_norm: bool,
 }
 
 impl McOptions {
-    /// realizations `first .. first + count` of `seed`, on `threads` threads, no histories.
+    /// realizations `first .. first + count` of `seed`, on `threads` threads, no histories,
+    /// with the displacement norm.
     pub fn new(first: usize, count: usize, seed: u64, threads: Option<usize>) -> Self {
         Self {
             first,
@@ -51,6 +56,7 @@ impl McOptions {
             batch: true,
             lanes: None,
             kernel: None,
+            displacement_norm: true,
         }
     }
 }
@@ -76,6 +82,7 @@ pub fn run_monte_carlo(
 ) -> Result<McOutput> {
     let options = RunOptions {
         kernel: opts.kernel,
+        skip_displacement_norm: !opts.displacement_norm,
         ..RunOptions::default()
     };
     let kernel = options.kernel()?;
@@ -153,7 +160,7 @@ pub fn run_monte_carlo(
                 &germs,
                 &records,
                 Some(cancel),
-                kernel,
+                options,
                 Some(width),
             )
         } else {

@@ -64,8 +64,16 @@ impl<'a> Run<'a> {
                 last,
                 every: ((ip.history_interval / dt).round() as usize).max(1),
                 history: record == Record::All,
+                norm: true,
             },
         }
+    }
+
+    /// this run without the displacement norm (`on = false`): its
+    /// `displacement_norm_integral` is NaN, every other metric has the same bits.
+    pub fn with_displacement_norm(mut self, on: bool) -> Self {
+        self.schedule.norm = on;
+        self
     }
 
     /// what the steppers need of the model.
