@@ -79,10 +79,20 @@ def _build(path: str) -> Path:
     return p
 
 
-def _start(build: Path, cpu: int, spec: list[Any]) -> subprocess.Popen[str]:
+#: numpy's BLAS thread pools, one thread in a timed child (the engine's threads are its own).
+ONE_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def child_env(build: Path, extra: tuple[str, ...] = ()) -> dict[str, str]:
+    """The environment of a child that imports ``build``'s drillopt, with one BLAS thread (and
+    one thread for each variable of ``extra``)."""
     env = dict(os.environ, PYTHONPATH=str(build))
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        env[var] = "1"
+    env.update(dict.fromkeys(ONE_THREAD_VARS + extra, "1"))
+    return env
+
+
+def _start(build: Path, cpu: int, spec: list[Any]) -> subprocess.Popen[str]:
+    env = child_env(build)
     return subprocess.Popen(
         [sys.executable, "-c", _CHILD, str(cpu), json.dumps(spec)],
         env=env,

@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import re
 import shutil
 import subprocess
@@ -51,7 +50,7 @@ HERE = Path(__file__).resolve().parent
 if str(HERE) not in sys.path:
     sys.path.insert(0, str(HERE))
 
-from ab import _build  # noqa: E402  (a build is what ab.py takes)
+from ab import _build, child_env  # noqa: E402  (a build and its child as ab.py has them)
 from cases import CASES  # noqa: E402
 
 # the child process: one Monte Carlo of the engine found on its sys.path, on one thread.
@@ -168,9 +167,7 @@ def count(
     """:func:`per_realization` of ``build`` on ``case`` (the two runs under callgrind side by
     side)."""
     valgrind, annotate = _tools()
-    env = dict(os.environ, PYTHONPATH=str(build))
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS"):
-        env[var] = "1"
+    env = child_env(build, ("RAYON_NUM_THREADS",))
     with tempfile.TemporaryDirectory() as tmp:
         outs = [Path(tmp) / f"callgrind.{n}.out" for n in counts]
         procs = [

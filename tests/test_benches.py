@@ -136,3 +136,15 @@ def test_callgrind_rejects_bad_arguments_and_a_missing_valgrind(tmp_path, monkey
     # without addr2line an unnamed entry keeps its address
     entry = "???:0x10 [/x/a.so]"
     assert cg.name_addresses({entry: 1.0}) == {entry: 1.0}
+
+
+def test_the_timed_children_get_one_blas_thread_and_the_build(tmp_path, monkeypatch):
+    monkeypatch.setenv("OMP_NUM_THREADS", "8")
+    monkeypatch.delenv("RAYON_NUM_THREADS", raising=False)
+    ab = _ab()
+    env = ab.child_env(tmp_path, ("RAYON_NUM_THREADS",))
+    assert env["PYTHONPATH"] == str(tmp_path)
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "RAYON_NUM_THREADS"):
+        assert env[var] == "1", var
+    # the engine's own threads are left alone unless asked
+    assert "RAYON_NUM_THREADS" not in ab.child_env(tmp_path)
