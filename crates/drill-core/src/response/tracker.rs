@@ -314,7 +314,7 @@ impl<'a, R: Pack<N>, const N: usize> Tracker<'a, R, N> {
                     self.push(l, t, out);
                 }
             }
-            if in_window && self.schedule.norm {
+            if self.checkpoint(step) {
                 self.pending.push(t);
             }
         }

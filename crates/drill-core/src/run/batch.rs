@@ -113,7 +113,7 @@ pub(crate) fn run_batch_with(
         Ok(kernel) => kernel,
         Err(e) => return germs.iter().map(|_| Err(e.clone())).collect(),
     };
-    let norm = !options.skip_displacement_norm;
+    let norm = options.displacement_norm;
     let widest = lanes.unwrap_or_else(|| widest(kernel, model));
     let mut out = Vec::with_capacity(germs.len());
     let mut i = 0;

@@ -123,15 +123,27 @@ pub enum StepForm {
 
 /// the choices of a run that do not change its result beyond round-off, and one that leaves
 /// out a metric.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct RunOptions {
     pub form: StepForm,
     /// the kernel; `None`: [`kernels::active`].
     pub kernel: Option<Kernel>,
-    /// leave out the displacement norm (`displacement_norm_integral` is then NaN, for
-    /// `conv(n_s)` only; every other metric keeps its bits). at 30 + 60 modes the norm is
-    /// about a fifth of a realization.
-    pub skip_displacement_norm: bool,
+    /// whether to take the displacement norm (default); without it
+    /// `displacement_norm_integral` is NaN (it serves `conv(n_s)` only; every other metric
+    /// keeps its bits). at 30 + 60 modes the norm is about a fifth of a realization.
+    pub displacement_norm: bool,
+}
+
+impl Default for RunOptions {
+    /// the default form, the active kernel, with the displacement norm (as
+    /// [`McOptions`](crate::run::montecarlo::McOptions)).
+    fn default() -> Self {
+        RunOptions {
+            form: StepForm::default(),
+            kernel: None,
+            displacement_norm: true,
+        }
+    }
 }
 
 impl RunOptions {
@@ -172,7 +184,7 @@ pub fn run_with(
             record,
             cancel,
             form: options.form,
-            norm: !options.skip_displacement_norm,
+            norm: options.displacement_norm,
         },
     )
 }

@@ -82,7 +82,7 @@ pub fn run_monte_carlo(
 ) -> Result<McOutput> {
     let options = RunOptions {
         kernel: opts.kernel,
-        skip_displacement_norm: !opts.displacement_norm,
+        displacement_norm: opts.displacement_norm,
         ..RunOptions::default()
     };
     let kernel = options.kernel()?;
