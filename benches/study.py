@@ -5,13 +5,17 @@ and the deterministic runs of a study's weight on bit.
     python benches/study.py study --baseline       # and the same with --threads 1 (same run)
     python benches/study.py envelope [--baseline]  # drillopt envelope, 21 x 21, fresh store
     python benches/study.py reopen DIR             # a finished study: process start to exit
+    python benches/study.py reopen DIR --baseline  # and its figures with plain Agg renderers
     python benches/study.py speeds                 # simulate_speeds against simulate, one thread
 
 ``study`` and ``envelope`` print the wall time, where it went (the stages of summary.json /
 envelope.json ``timings_s``) and the peak resident set size of the run (``ru_maxrss`` of a
 child process, so that runs do not add up). ``reopen`` times ``drillopt optimize --out DIR``
 on a finished study (nothing to compute; median of repeats, counted from the process start)
-and the figures alone (``drillopt report DIR`` after deleting them). Every store is fresh (a
+and the figures alone (``drillopt report DIR`` after deleting them); with ``--baseline`` the
+figures are also drawn, alternately in the same run, by matplotlib's plain Agg renderers
+instead of the text-caching ones (``drillopt.plot._common.TextCachingRendererAgg``: the same
+pixels), with the paired ratio. Every store is fresh (a
 temporary directory unless ``--out`` is given), so nothing is resumed. ``speeds`` times the
 full-order model's deterministic runs at the envelope's 21 speeds and one weight on bit with
 ``drillopt.simulate_speeds`` (side by side) and, as the baseline in the same run, one
@@ -86,22 +90,47 @@ def bench_run(kind: str, args) -> int:
     return 0
 
 
+#: ``drillopt report DIR`` with matplotlib's plain Agg renderers (the baseline of the
+#: text-caching ones).
+PLAIN_REPORT = (
+    "import sys; import drillopt.plot._common as c; c.text_caching_supported = lambda: False; "
+    "from drillopt.cli import main; sys.argv = ['drillopt', 'report', sys.argv[1]]; "
+    "sys.exit(main())"
+)
+
+
+def _report_runs(d: Path, repeat: int, baseline: bool) -> tuple[list[float], list[float]]:
+    """Walls of ``drillopt report DIR`` with its figures deleted first, ``repeat`` times; with
+    ``baseline`` each followed by the same with plain renderers (:data:`PLAIN_REPORT`)."""
+    runs: tuple[list[float], list[float]] = ([], [])
+    commands = [_drillopt("report", str(d))]
+    if baseline:
+        commands.append([sys.executable, "-c", PLAIN_REPORT, str(d)])
+    for _ in range(repeat):
+        for walls, cmd in zip(runs[: len(commands)], commands, strict=True):
+            shutil.rmtree(d / "figures", ignore_errors=True)
+            (d / "report.md").unlink(missing_ok=True)
+            walls.append(_timed(cmd)[0])
+    return runs
+
+
 def bench_reopen(args) -> int:
     d = Path(args.dir)
     if not (d / "summary.json").exists():
         raise SystemExit(f"{d}: not a finished study (run drillopt optimize --out {d} first)")
     _timed(_drillopt("optimize", "--out", str(d)))  # warm the file cache, finish anything left
     walls = [_timed(_drillopt("optimize", "--out", str(d)))[0] for _ in range(args.repeat)]
-    figs = []
-    for _ in range(args.repeat):
-        shutil.rmtree(d / "figures", ignore_errors=True)
-        (d / "report.md").unlink(missing_ok=True)
-        figs.append(_timed(_drillopt("report", str(d)))[0])
+    figs, plain = _report_runs(d, args.repeat, args.baseline)
     print(f"reopen {d} (median of {args.repeat}, from the process start):")
     print(f"  drillopt optimize, nothing to compute: {statistics.median(walls):.2f} s "
           f"(runs: {', '.join(f'{w:.2f}' for w in walls)})")  # fmt: skip
     print(f"  drillopt report, every figure redrawn: {statistics.median(figs):.2f} s "
           f"(runs: {', '.join(f'{w:.2f}' for w in figs)})")  # fmt: skip
+    if plain:
+        ratios = [a / b for a, b in zip(figs, plain, strict=True)]
+        print(f"  same, plain Agg renderers (baseline): {statistics.median(plain):.2f} s "
+              f"(runs: {', '.join(f'{w:.2f}' for w in plain)}); paired ratio "
+              f"{statistics.median(ratios):.3f}")  # fmt: skip
     return 0
 
 
@@ -141,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("reopen")
     p.add_argument("dir", type=Path)
     p.add_argument("--repeat", type=int, default=5)
+    p.add_argument("--baseline", action="store_true",
+                   help="also draw the figures with plain Agg renderers, alternately")  # fmt: skip
     p = sub.add_parser("speeds")
     p.add_argument("--count", type=int, default=21, help="speeds from 80 RPM, 2 RPM apart")
     p.add_argument("--wob", type=float, default=100.0, help="kN")

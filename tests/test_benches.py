@@ -148,3 +148,15 @@ def test_the_timed_children_get_one_blas_thread_and_the_build(tmp_path, monkeypa
         assert env[var] == "1", var
     # the engine's own threads are left alone unless asked
     assert "RAYON_NUM_THREADS" not in ab.child_env(tmp_path)
+
+
+def test_the_report_bench_draws_the_figures_both_ways(small_study, tmp_path):
+    import shutil
+
+    study = _bench("study")
+    d = tmp_path / "s"
+    shutil.copytree(small_study, d)
+    figures, plain = study._report_runs(d, 1, baseline=True)
+    assert len(figures) == len(plain) == 1 and min(figures + plain) > 0
+    assert (d / "report.md").exists() and len(list((d / "figures").glob("*.png"))) >= 10
+    assert study._report_runs(d, 2, baseline=False)[1] == []

@@ -157,3 +157,107 @@ def test_one_worker_draws_here(tmp_path, monkeypatch):
     monkeypatch.setattr(plots, "_fork_context", lambda: pytest.fail("forked"))
     jobs = _jobs()
     assert set(plots.render(jobs, _paths(tmp_path, jobs), workers=1)) == {"a", "b", "c"}
+
+
+def _texts(fig, dx: float = 0.0) -> None:
+    """Texts that take each path of the text drawing: repeated strings at many sub-pixel
+    offsets, rotated, without antialiasing, mathtext with rules (a fraction), several lines,
+    a fallback glyph."""
+    for i in range(12):
+        fig.text(0.05 + 0.0731 * i + dx, 0.1 + 0.0537 * i, "+0.1 kN", fontsize=7)
+        fig.text(0.9 - 0.0613 * i, 0.2 + 0.041 * i + dx, "+0.1 kN", fontsize=7, rotation=33)
+    fig.text(0.02, 0.5, "rate of penetration R (m/s)", rotation=90)
+    fig.text(0.3, 0.85, "no antialiasing 12", antialiased=False)
+    fig.text(0.5, 0.6, r"$\frac{\sigma_a}{\sigma_{max}} \sqrt{f_c}$", fontsize=11)
+    fig.text(0.55, 0.4, "two\nlines", linespacing=1.7)
+    fig.text(0.15, 0.7, "ω ≥ 100 RPM", fontsize=9)
+
+
+def _text_figure(dx: float = 0.0, size: tuple[float, float] = (3.0, 2.0)):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    _texts(fig, dx)
+    return fig
+
+
+@pytest.mark.skipif(
+    not __import__("drillopt.plot._common", fromlist=["x"]).text_caching_supported(),
+    reason="another matplotlib: plain RendererAgg",
+)
+def test_the_text_caching_renderer_draws_the_pixels_of_renderer_agg():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from drillopt.plot._common import SharedRendererCanvas, TextCachingRendererAgg
+
+    renderers: dict = {}
+
+    def cached(fig):
+        canvas = SharedRendererCanvas(fig, renderers)
+        fig.dpi = plots.DPI
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba()).copy()
+
+    def plain(fig):
+        canvas = FigureCanvasAgg(fig)
+        fig.dpi = plots.DPI
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba()).copy()
+
+    # the same texts drawn again, then moved by fractions of a pixel: hits and misses of the
+    # glyph cache; the study's figure (a layout, a legend, mathtext) between them
+    for dx in (0.0, 0.0, 0.0013, 0.37 / 330, 0.0):
+        assert np.array_equal(cached(_text_figure(dx)), plain(_text_figure(dx))), dx
+        assert np.array_equal(cached(_figure("a")), plain(_figure("a")))
+    (renderer,) = {id(r): r for r in renderers.values() if r.width == 330}.values()
+    assert isinstance(renderer, TextCachingRendererAgg)
+    glyphs = len(renderer._glyphs)
+    assert glyphs > 0 and renderer._layouts and renderer._heights
+    assert np.array_equal(cached(_text_figure()), plain(_text_figure()))
+    assert len(renderer._glyphs) == glyphs  # drawn before: nothing rendered again
+    # a font rcParam changed between two draws: the caches are dropped, the pixels follow
+    with mpl.rc_context({"font.size": 13.0, "text.hinting": "no_hinting"}):
+        assert np.array_equal(cached(_text_figure()), plain(_text_figure()))
+        assert np.array_equal(cached(_figure("b")), plain(_figure("b")))
+    assert np.array_equal(cached(_text_figure()), plain(_text_figure()))
+
+
+def test_shared_renderers_are_plain_where_the_text_cache_does_not_apply(monkeypatch):
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    from drillopt.plot import _common
+
+    monkeypatch.setattr(_common, "text_caching_supported", lambda: False)
+    renderers: dict = {}
+    plots._save(_text_figure(), os.devnull, renderers)
+    assert [type(r) for r in renderers.values()] == [RendererAgg]
+
+
+@pytest.mark.skipif(
+    not __import__("drillopt.plot._common", fromlist=["x"]).text_caching_supported(),
+    reason="another matplotlib: plain RendererAgg",
+)
+def test_the_text_caches_are_dropped_when_a_font_rcparam_changes():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from drillopt.plot._common import TextCachingRendererAgg
+
+    renderer = TextCachingRendererAgg(330, 220, plots.DPI)
+
+    class Fixed(FigureCanvasAgg):  # always this renderer, whatever the rcParams
+        def get_renderer(self):
+            self.renderer = renderer
+            return renderer
+
+    def draw(fig, canvas):
+        fig.dpi = plots.DPI
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba()).copy()
+
+    fig = _text_figure()
+    draw(fig, Fixed(fig))
+    strings = len(renderer._layouts)  # one layout per string and font
+    with mpl.rc_context({"font.sans-serif": ["DejaVu Serif"], "font.size": 8.0}):
+        fig, other = _text_figure(), _text_figure()
+        assert np.array_equal(draw(fig, Fixed(fig)), draw(other, FigureCanvasAgg(other)))
+        assert len(renderer._layouts) == strings  # the first font's layouts dropped

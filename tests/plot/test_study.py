@@ -46,3 +46,18 @@ def test_plot_study_writes_every_figure(ds, tmp_path):
     for key, path in paths.items():
         assert path.name == plot_study_module.FIGURES[key]
         assert path.stat().st_size > 5000
+
+
+def test_the_study_figures_drawn_by_render_are_savefigs(ds, tmp_path):
+    """``render`` (one draw per figure, renderers shared with their text caches) writes what
+    ``savefig`` writes, figure by figure."""
+    import io
+
+    jobs = plot_study_module.figure_jobs(ds)
+    paths = plot_study_module.render(jobs, {k: tmp_path / f"{k}.png" for k in jobs}, workers=1)
+    assert set(paths) == set(jobs)
+    for key, path in paths.items():
+        buf = io.BytesIO()
+        jobs[key]().savefig(buf, format="png", dpi=plot_study_module.DPI,
+                            pil_kwargs=dict(plot_study_module.PNG_OPTIONS))  # fmt: skip
+        assert path.read_bytes() == buf.getvalue(), key
