@@ -261,3 +261,41 @@ def test_the_text_caches_are_dropped_when_a_font_rcparam_changes():
         fig, other = _text_figure(), _text_figure()
         assert np.array_equal(draw(fig, Fixed(fig)), draw(other, FigureCanvasAgg(other)))
         assert len(renderer._layouts) == strings  # the first font's layouts dropped
+
+
+def test_the_tight_layout_measures_each_axes_once_and_lays_out_as_matplotlib(monkeypatch):
+    from matplotlib.axes import Axes
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from drillopt.plot._common import TightLayoutMeasuredOnce, new_figure
+
+    def figure(layout):
+        fig = Figure(figsize=(6.0, 4.0), layout=layout)
+        FigureCanvasAgg(fig)
+        for i, ax in enumerate(fig.subplots(2, 2).ravel()):
+            ax.plot(np.arange(5) * 10.0**i, label=f"$f_c$ = {i}")
+            ax.set_xlabel(r"$\omega_{RPM}$ [RPM]")
+            ax.set_ylabel("stick-slip factor ss (-)" if i % 2 else "R (m/s)")
+            ax.set_title(f"panel {i}", y=1.0)
+            ax.legend()
+        fig.suptitle("a suptitle")
+        return fig
+
+    calls = []
+    measure = Axes.get_tightbbox
+
+    def counted(self, *args, **kwargs):
+        calls.append(self)
+        return measure(self, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "get_tightbbox", counted)
+    ours, theirs = figure(TightLayoutMeasuredOnce()), figure("tight")
+    assert np.array_equal(_pixels(ours), _pixels(theirs))
+    assert ours.subplotpars.left == theirs.subplotpars.left  # the same fit, to the bit
+    assert ours.subplotpars.wspace == theirs.subplotpars.wspace
+    calls.clear()
+    ours.get_layout_engine().execute(ours)
+    assert len(calls) == len(set(calls)) == 4  # each axes once (matplotlib's: twice)
+    assert all("get_tightbbox" not in vars(ax) for ax in ours.axes)  # nothing left behind
+    assert isinstance(new_figure(layout="tight")[0].get_layout_engine(), TightLayoutMeasuredOnce)

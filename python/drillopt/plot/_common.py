@@ -13,12 +13,14 @@ from matplotlib.axes import Axes
 from matplotlib.backends import backend_agg
 from matplotlib.backends.backend_agg import FigureCanvasAgg, RendererAgg
 from matplotlib.figure import Figure
+from matplotlib.layout_engine import TightLayoutEngine
 
 __all__ = [
     "DPI",
     "METRIC_LABELS",
     "SharedRendererCanvas",
     "TextCachingRendererAgg",
+    "TightLayoutMeasuredOnce",
     "figure_of",
     "inner_out_of_layout",
     "new_axes",
@@ -50,6 +52,50 @@ METRIC_LABELS: dict[str, str] = {
 }
 
 
+class TightLayoutMeasuredOnce(TightLayoutEngine):
+    """matplotlib's tight layout, with each axes measured once per layout instead of twice.
+
+    :class:`~matplotlib.layout_engine.TightLayoutEngine` fits the axes twice, the second time
+    inside its ``rect`` (``(0, 0, 1, 1)`` by default) from the margins of the first, and each
+    fit measures the tight box of every axes: its ticks updated, every tick label, axis label
+    and title laid out. Nothing changes between the two fits, so here the second one gets the
+    boxes of the first: the same layout, the same pixels, about half the layout's work.
+    """
+
+    def execute(self, fig: Any) -> None:
+        patched = []
+        for ax in fig.axes:
+            if "get_tightbbox" not in vars(ax):  # (an axes' own override is left alone)
+                ax.get_tightbbox = _measured_once(ax.get_tightbbox)
+                patched.append(ax)
+        try:
+            super().execute(fig)
+        finally:
+            for ax in patched:
+                del ax.get_tightbbox
+
+
+def _measured_once(measure: Any) -> Any:
+    """``measure`` (a bound ``get_tightbbox``) that returns, for the same arguments (by
+    identity), a copy of the box it returned the first time."""
+    boxes: dict[tuple, Any] = {}
+
+    def once(*args: Any, **kwargs: Any) -> Any:
+        key = (tuple(map(id, args)), tuple((k, id(v)) for k, v in sorted(kwargs.items())))
+        if key not in boxes:
+            boxes[key] = measure(*args, **kwargs)
+        box = boxes[key]
+        return box.frozen() if box is not None else None
+
+    return once
+
+
+def _layout_engine(layout: str) -> Any:
+    """The layout engine of a new figure: :class:`TightLayoutMeasuredOnce` for ``"tight"``,
+    else the name (matplotlib's engine)."""
+    return TightLayoutMeasuredOnce() if layout == "tight" else layout
+
+
 def new_figure(
     nrows: int = 1,
     ncols: int = 1,
@@ -63,9 +109,11 @@ def new_figure(
     and colour bars outside the axes (``loc="outside ..."``); ``"tight"`` fits a grid of axes
     with their titles, labels, tick labels and a suptitle in one measure of each axes where
     the constrained layout takes two, about a third of the drawing time of a study's line
-    plots (the figures of :mod:`drillopt.plot.study` that have nothing outside the axes).
+    plots (the figures of :mod:`drillopt.plot.study` that have nothing outside the axes). The
+    tight layout is :class:`TightLayoutMeasuredOnce`: matplotlib's, without its second
+    measure of every axes (the same layout).
     """
-    fig = Figure(figsize=figsize, layout=layout)
+    fig = Figure(figsize=figsize, layout=_layout_engine(layout))
     FigureCanvasAgg(fig)
     axes = fig.subplots(nrows, ncols, squeeze=False)
     return fig, axes

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from drillopt.plot._common import inner_out_of_layout
+from drillopt.plot._common import inner_out_of_layout, new_figure
 
 __all__ = ["plot_certificate", "plot_rom_error"]
 
@@ -91,8 +91,9 @@ def plot_certificate(ds, metric: str = "fatigue_damage", ax=None) -> Figure:
     ``metric`` with its confidence interval, by the screening model (open) and by the model
     that decided (filled), with the limit dashed. One panel (``ax=`` to draw into one)."""
     if ax is None:
-        fig = Figure(figsize=(8.0, 4.5), layout="tight")  # one axes: drillopt.plot._common
-        ax = fig.subplots()
+        # one axes, nothing outside it: the tight layout (drillopt.plot._common.new_figure)
+        fig, axes = new_figure(figsize=(8.0, 4.5), layout="tight")
+        ax = axes[0, 0]
     else:
         fig = ax.figure
     esc = np.flatnonzero(np.asarray(ds.escalated.values) == 1) if "escalated" in ds else []
