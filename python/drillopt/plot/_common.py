@@ -264,7 +264,6 @@ class TextCachingRendererAgg(RendererAgg):
     def _draw_text_glyphs_and_boxes(self, gc, x, y, angle, glyphs, boxes):
         # matplotlib 3.11's, each glyph's bitmap kept by its sub-pixel offset
         from matplotlib.ft2font import RenderMode
-        from matplotlib.path import Path as MplPath
 
         cos = math.cos(math.radians(angle))
         sin = math.sin(math.radians(angle))
@@ -299,30 +298,8 @@ class TextCachingRendererAgg(RendererAgg):
                 buffer, left + (tx >> 6), int(height) - (top + (ty >> 6)) + buffer.shape[0],
                 0, gc,
             )  # fmt: skip
-        if not boxes:
-            return
-        rgba = gc.get_rgb()
-        if len(rgba) == 3 or gc.get_forced_alpha():
-            rgba = rgba[:3] + (gc.get_alpha(),)
-        gc1 = self.new_gc()
-        gc1.set_linewidth(0)
-        gc1.set_snap(gc.get_snap())
-        for bx, by, w, h in boxes:  # by is upwards.
-            if gc1.get_snap() in [None, True]:
-                # Prevent thin bars from disappearing by growing symmetrically.
-                if w < 1:
-                    bx -= (1 - w) / 2
-                    w = 1
-                if h < 1:
-                    by -= (1 - h) / 2
-                    h = 1
-            path = MplPath._create_closed([(bx, by), (bx + w, by), (bx + w, by + h),
-                                           (bx, by + h)])  # fmt: skip
-            self._renderer.draw_path(
-                gc1, path, mpl.transforms.Affine2D().rotate_deg(angle).translate(x, height - y),
-                rgba,
-            )  # fmt: skip
-        gc1.restore()
+        if boxes:  # mathtext's rules: matplotlib's own code (no glyphs)
+            super()._draw_text_glyphs_and_boxes(gc, x, y, angle, (), boxes)
 
 
 @functools.cache
