@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from drillopt.plot._common import inner_out_of_layout, new_figure
+from drillopt.plot._common import inner_out_of_layout, new_axes
 
 __all__ = ["plot_certificate", "plot_rom_error"]
 
@@ -90,12 +90,9 @@ def plot_certificate(ds, metric: str = "fatigue_damage", ax=None) -> Figure:
     """The statistical certificate at the escalated points: the ``(1 - risk)`` quantile of
     ``metric`` with its confidence interval, by the screening model (open) and by the model
     that decided (filled), with the limit dashed. One panel (``ax=`` to draw into one)."""
-    if ax is None:
-        # one axes, nothing outside it: the tight layout (drillopt.plot._common.new_figure)
-        fig, axes = new_figure(figsize=(8.0, 4.5), layout="tight")
-        ax = axes[0, 0]
-    else:
-        fig = ax.figure
+    # one axes, nothing outside it: the tight layout (drillopt.plot._common.new_figure)
+    ax = new_axes(ax, figsize=(8.0, 4.5), layout="tight")
+    fig = ax.figure
     esc = np.flatnonzero(np.asarray(ds.escalated.values) == 1) if "escalated" in ds else []
     labels = []
     for k, i in enumerate(esc):
