@@ -150,6 +150,15 @@ pub trait Batch<R: Pack<N>, const N: usize> {
     fn advance(&mut self, t: f64, live: Mask);
     /// `y_lin` of every lane (see [`Stepper::y_lin`]).
     fn y_lin(&self) -> [R; 2];
+    /// `y_lin` of the step to time `t` (s) before its [`Batch::advance`], where the batch
+    /// knows it then (the same values as [`Batch::y_lin`] after it); `None` elsewhere. with
+    /// it the time loop solves the step's bit problem first and advances after it, so that
+    /// the two, which do not depend on each other, overlap.
+    #[inline(always)]
+    fn y_lin_ahead(&self, t: f64) -> Option<[R; 2]> {
+        let _ = t;
+        None
+    }
     /// ends the step of the lanes of `live` with their bit forces `[force, torque]`; with
     /// `stage`, each of them keeps what gives its `q_{n+1}` (a checkpoint; at most [`STAGED`]
     /// before [`Batch::staged_norms`]).

@@ -675,6 +675,17 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
         }
     }
 
+    /// the bit velocities of the linear part of the step to time `t`, from the forms that
+    /// the last block loop and correction left in `value`.
+    #[inline(always)]
+    fn y_lin_at(&self, t: f64) -> [R; 2] {
+        let t = R::splat(t);
+        [
+            self.value[0] + self.constant[0] + self.slope[0] * t,
+            self.value[1] + self.constant[1] + self.slope[1] * t,
+        ]
+    }
+
     /// `z = u + g_f f + g_t t_b`, `u = B z + c_0 + c_1 t` and the first `F` forms on `u` in
     /// the lanes of `live`: one pass over the blocks per step and lane.
     #[inline(always)]
@@ -730,11 +741,14 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
 
     #[inline(always)]
     fn y_lin(&self) -> [R; 2] {
-        let t = R::splat(self.t);
-        [
-            self.value[0] + self.constant[0] + self.slope[0] * t,
-            self.value[1] + self.constant[1] + self.slope[1] * t,
-        ]
+        self.y_lin_at(self.t)
+    }
+
+    // the forms of a step are those that the block loop of the step before computed
+    // (`value`): this step's block loop only prepares the next step's.
+    #[inline(always)]
+    fn y_lin_ahead(&self, t: f64) -> Option<[R; 2]> {
+        Some(self.y_lin_at(t))
     }
 
     #[inline(always)]

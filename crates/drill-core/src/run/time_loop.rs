@@ -5,7 +5,9 @@
 //! or one system stepped in all lanes at once), then the first Newton iteration of the `N` bit
 //! solves and its conclusion in one [`Pack`] of `N` lanes, the full solve lane by lane where
 //! that iteration does not decide the step, then the correction of the step and the
-//! bookkeeping (in lanes too). the law's divisions and square roots make a step one long chain
+//! bookkeeping (in lanes too). a batch that knows the bit velocities of a step's linear part
+//! before that part ([`Batch::y_lin_ahead`]: the spectral step) solves first and advances
+//! after, the same operations in another order (the same bits). the law's divisions and square roots make a step one long chain
 //! of dependent operations: `N` independent chains side by side keep the core busy. each lane
 //! runs the arithmetic of one realization alone, so a realization gives the same bits in a
 //! batch as alone; one that fails stops alone.
@@ -15,7 +17,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::setup::{Run, Start};
 use super::Simulation;
-use crate::bitrock::{BitSolver, FirstIteration};
+use crate::bitrock::newton::Concluded;
+use crate::bitrock::{AtGuess, BitSolver, FirstIteration};
 use crate::error::{DrillError, Result};
 use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::{Kernel, Task};
@@ -78,6 +81,49 @@ fn cancelled(step: usize, cancel: Option<&AtomicBool>) -> bool {
     step.is_multiple_of(1024) && cancel.is_some_and(|c| c.load(Ordering::Relaxed))
 }
 
+/// the bit solves of the step `step` (to time `t`) of the lanes of `live` from `y_lin`: the
+/// first iteration in every lane at once, the full solve lane by lane where it does not
+/// decide the step. a lane that does not converge gets its error in `failed` and leaves
+/// `live`. returns the end of the step and the iteration counts of the full solves.
+#[inline(always)]
+fn solve_bits<R: Pack<N>, const N: usize>(
+    lanes: &[Lane<'_>; N],
+    first: &FirstIteration<R>,
+    at_guess: &AtGuess<R>,
+    y_lin: [R; 2],
+    (step, t): (usize, f64),
+    live: &mut Mask,
+    failed: &mut [Option<DrillError>; N],
+) -> (Concluded<R>, [Option<usize>; N]) {
+    let iterate = first.iterate(at_guess, y_lin);
+    let mut end = first.conclude(y_lin, at_guess, &iterate);
+    let mut full = [None; N];
+    let rest = *live & !(end.guess | end.iterate);
+    if rest != 0 {
+        for l in (0..N).filter(|l| (rest >> l) & 1 != 0) {
+            let yl = [y_lin[0].lane(l), y_lin[1].lane(l)];
+            match lanes[l].solver.solve_from(yl, at_guess, l) {
+                Ok(s) => {
+                    end.y[0].set_lane(l, s.y[0]);
+                    end.y[1].set_lane(l, s.y[1]);
+                    end.forces[0].set_lane(l, s.forces.force);
+                    end.forces[1].set_lane(l, s.forces.torque);
+                    full[l] = Some(s.iterations);
+                }
+                Err(message) => {
+                    failed[l] = Some(DrillError::NonConvergence {
+                        step,
+                        time: t,
+                        message,
+                    });
+                    *live &= !(1 << l);
+                }
+            }
+        }
+    }
+    (end, full)
+}
+
 #[inline(always)]
 fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
     lanes: &[Lane<'_>; N],
@@ -98,36 +144,43 @@ fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
     for step in 1..=steps {
         let t = step as f64 * dt;
         tk.begin();
-        batch.advance(t, live);
-        let y_lin = batch.y_lin();
         // the guesses of the next step are known before this step's solve.
         let guesses = tk.next_guess();
-        let iterate = first.iterate(&at_guess, y_lin);
-        let mut end = first.conclude(y_lin, &at_guess, &iterate);
-        let mut full = [None; N];
-        let rest = live & !(end.guess | end.iterate);
-        if rest != 0 {
-            for l in (0..N).filter(|l| (rest >> l) & 1 != 0) {
-                let yl = [y_lin[0].lane(l), y_lin[1].lane(l)];
-                match lanes[l].solver.solve_from(yl, &at_guess, l) {
-                    Ok(s) => {
-                        end.y[0].set_lane(l, s.y[0]);
-                        end.y[1].set_lane(l, s.y[1]);
-                        end.forces[0].set_lane(l, s.forces.force);
-                        end.forces[1].set_lane(l, s.forces.torque);
-                        full[l] = Some(s.iterations);
-                    }
-                    Err(message) => {
-                        failed[l] = Some(DrillError::NonConvergence {
-                            step,
-                            time: t,
-                            message,
-                        });
-                        live &= !(1 << l);
-                    }
-                }
+        let (end, full, next_at_guess) = match batch.y_lin_ahead(t) {
+            // the bit solve first, then the linear part (which does not need this step's
+            // forces), the next step's first iteration between them: the latency of the
+            // law's divisions and square roots overlaps the block loop's loads and
+            // multiply-adds instead of following them.
+            Some(y_lin) => {
+                let running = live;
+                let (end, full) = solve_bits(
+                    lanes,
+                    &first,
+                    &at_guess,
+                    y_lin,
+                    (step, t),
+                    &mut live,
+                    &mut failed,
+                );
+                let next = first.at_guess(guesses);
+                batch.advance(t, running);
+                (end, full, Some(next))
             }
-        }
+            None => {
+                batch.advance(t, live);
+                let y_lin = batch.y_lin();
+                let (end, full) = solve_bits(
+                    lanes,
+                    &first,
+                    &at_guess,
+                    y_lin,
+                    (step, t),
+                    &mut live,
+                    &mut failed,
+                );
+                (end, full, None)
+            }
+        };
         tk.solved(end.y, end.forces, end.iterate & live, &full);
         batch.correct(end.forces, live, tk.checkpoint(step));
         let out = batch.outputs();
@@ -144,7 +197,10 @@ fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
             norms(&mut tk, batch, live);
         }
         // the next step's first iteration: it does not depend on this step's solve.
-        at_guess = first.at_guess(guesses);
+        at_guess = match next_at_guess {
+            Some(next) => next,
+            None => first.at_guess(guesses),
+        };
         if live == 0 {
             break;
         }
