@@ -146,40 +146,35 @@ fn time_loop<B: Batch<R, N>, R: Pack<N>, const N: usize>(
         tk.begin();
         // the guesses of the next step are known before this step's solve.
         let guesses = tk.next_guess();
-        let (end, full, next_at_guess) = match batch.y_lin_ahead(t) {
-            // the bit solve first, then the linear part (which does not need this step's
-            // forces), the next step's first iteration between them: the latency of the
-            // law's divisions and square roots overlaps the block loop's loads and
-            // multiply-adds instead of following them.
-            Some(y_lin) => {
-                let running = live;
-                let (end, full) = solve_bits(
-                    lanes,
-                    &first,
-                    &at_guess,
-                    y_lin,
-                    (step, t),
-                    &mut live,
-                    &mut failed,
-                );
-                let next = first.at_guess(guesses);
-                batch.advance(t, running);
-                (end, full, Some(next))
-            }
+        // a batch that knows the step's `y_lin` before its linear part (the spectral step)
+        // solves first, then prepares the next step's first iteration, then advances (the
+        // linear part does not need this step's forces): the latency of the law's divisions
+        // and square roots overlaps the block loop's loads and multiply-adds instead of
+        // following them.
+        let ahead = batch.y_lin_ahead(t);
+        let running = live;
+        let y_lin = match ahead {
+            Some(y_lin) => y_lin,
             None => {
                 batch.advance(t, live);
-                let y_lin = batch.y_lin();
-                let (end, full) = solve_bits(
-                    lanes,
-                    &first,
-                    &at_guess,
-                    y_lin,
-                    (step, t),
-                    &mut live,
-                    &mut failed,
-                );
-                (end, full, None)
+                batch.y_lin()
             }
+        };
+        let (end, full) = solve_bits(
+            lanes,
+            &first,
+            &at_guess,
+            y_lin,
+            (step, t),
+            &mut live,
+            &mut failed,
+        );
+        let next_at_guess = if ahead.is_some() {
+            let next = first.at_guess(guesses);
+            batch.advance(t, running);
+            Some(next)
+        } else {
+            None
         };
         tk.solved(end.y, end.forces, end.iterate & live, &full);
         batch.correct(end.forces, live, tk.checkpoint(step));
