@@ -10,4 +10,4 @@ pub mod law;
 pub mod newton;
 
 pub use law::{BitForces, BitRock};
-pub use newton::{AtGuess, BitSolver, FirstIteration, Iterate, Solved};
+pub use newton::{AtGuess, BitSolver, Concluded, FirstIteration, Iterate, Solved};

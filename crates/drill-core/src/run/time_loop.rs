@@ -7,18 +7,17 @@
 //! that iteration does not decide the step, then the correction of the step and the
 //! bookkeeping (in lanes too). a batch that knows the bit velocities of a step's linear part
 //! before that part ([`Batch::y_lin_ahead`]: the spectral step) solves first and advances
-//! after, the same operations in another order (the same bits). the law's divisions and square roots make a step one long chain
-//! of dependent operations: `N` independent chains side by side keep the core busy. each lane
-//! runs the arithmetic of one realization alone, so a realization gives the same bits in a
-//! batch as alone; one that fails stops alone.
+//! after, the same operations in another order (the same bits). the law's divisions and
+//! square roots make a step one long chain of dependent operations: `N` independent chains
+//! side by side keep the core busy. each lane runs the arithmetic of one realization alone,
+//! so a realization gives the same bits in a batch as alone; one that fails stops alone.
 
 use std::marker::PhantomData;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::setup::{Run, Start};
 use super::Simulation;
-use crate::bitrock::newton::Concluded;
-use crate::bitrock::{AtGuess, BitSolver, FirstIteration};
+use crate::bitrock::{AtGuess, BitSolver, Concluded, FirstIteration};
 use crate::error::{DrillError, Result};
 use crate::kernels::lanes::{Mask, Pack};
 use crate::kernels::{Kernel, Task};
