@@ -34,6 +34,10 @@ pub struct RowGroups {
     rows: usize,
     cols: usize,
     data: Vec<Lanes<GROUP>>,
+    /// the columns `lo..hi` of each group outside which its entries are all zero (an upper
+    /// trapezoidal matrix: its groups start further and further right), skipped by
+    /// [`RowGroups::fused_dots`].
+    span: Vec<(usize, usize)>,
 }
 
 impl RowGroups {
@@ -51,7 +55,22 @@ impl RowGroups {
                 }
             }
         }
-        Self { rows, cols, data }
+        let span = data
+            .chunks_exact(cols.max(1))
+            .map(|group| {
+                let nonzero = |c: &Lanes<GROUP>| c.0.iter().any(|&x| x != 0.0);
+                match group.iter().position(nonzero) {
+                    Some(lo) => (lo, cols - group.iter().rev().position(nonzero).unwrap_or(0)),
+                    None => (0, 0),
+                }
+            })
+            .collect();
+        Self {
+            rows,
+            cols,
+            data,
+            span,
+        }
     }
 
     pub fn rows(&self) -> usize {
@@ -242,6 +261,8 @@ impl RowGroups {
                 }
             }
             let groups = self.data.len() / cols.max(1);
+            // the columns of a group outside its span are zero: a sum without them is the
+            // same (for a finite x), one running sum per dot.
             let group = |g: usize| &self.data[g * cols..(g + 1) * cols];
             let mut store = |g: usize, c0: usize, acc: &[[f64; GROUP]]| {
                 let base = g * GROUP;
@@ -253,22 +274,39 @@ impl RowGroups {
             if WIDE {
                 for p in 0..groups.div_ceil(2) {
                     let both = 2 * p + 1 < groups;
-                    let second = if both { group(2 * p + 1) } else { group(2 * p) };
-                    let acc = fused_pair::<FUSED>(group(2 * p), second, xt);
+                    let second = if both { 2 * p + 1 } else { 2 * p };
+                    let (lo, hi) = union(self.span[2 * p], self.span[second]);
+                    let acc = fused_pair::<FUSED>(
+                        &group(2 * p)[lo..hi],
+                        &group(second)[lo..hi],
+                        &xt[lo..hi],
+                    );
                     for (h, acc) in acc.iter().enumerate().take(1 + both as usize) {
                         store(2 * p + h, 0, acc);
                     }
                 }
             } else {
                 for g in 0..groups {
+                    let (lo, hi) = self.span[g];
                     for half in 0..(tile.div_ceil(HALF_TILE)) {
-                        let acc = fused_half::<FUSED>(group(g), xt, half * HALF_TILE);
+                        let acc =
+                            fused_half::<FUSED>(&group(g)[lo..hi], &xt[lo..hi], half * HALF_TILE);
                         store(g, half * HALF_TILE, &acc);
                     }
                 }
             }
             first += tile;
         }
+    }
+}
+
+/// the columns of two spans together (an empty span joins nothing).
+#[inline(always)]
+fn union(a: (usize, usize), b: (usize, usize)) -> (usize, usize) {
+    match (a.0 < a.1, b.0 < b.1) {
+        (true, true) => (a.0.min(b.0), a.1.max(b.1)),
+        (true, false) => a,
+        (false, _) => b,
     }
 }
 
@@ -437,6 +475,75 @@ mod tests {
                 run(&|o| m.fused_dots_many::<false, true>(&x, count, &mut Vec::new(), o));
             let p2 = run(&|o| m.fused_dots(Kernel::Portable, &x, count, &mut Vec::new(), o));
             assert_eq!(portable, p2, "portable {rows}x{cols}, {count} vectors");
+        }
+    }
+
+    /// an upper trapezoidal matrix (rows zero before their index, as the norm map's), a
+    /// group of zero rows and trailing zero columns: the dots that skip the zero columns of
+    /// each group have the bits of one running sum over every column, in every layout and
+    /// kernel (a zero term leaves a finite sum as it is).
+    #[test]
+    fn fused_dots_skip_the_zero_columns_of_each_group_with_the_same_bits() {
+        for (rows, cols, count) in [(91, 192, 11), (13, 30, 9), (24, 40, 3), (1, 4, 2)] {
+            let a = |i: usize, j: usize| {
+                let zero = j < i || (8..16).contains(&i) || j + 3 >= cols;
+                if zero {
+                    0.0
+                } else {
+                    fill(i * 131 + j * 7 + 3)
+                }
+            };
+            let m = RowGroups::new(rows, cols, a);
+            let groups = rows.div_ceil(GROUP);
+            assert_eq!(m.span.len(), groups);
+            for (g, &(lo, hi)) in m.span.iter().enumerate() {
+                if g == 1 {
+                    assert_eq!((lo, hi), (0, 0), "group {g} of {rows} x {cols}");
+                } else {
+                    assert_eq!(
+                        (lo, hi),
+                        ((g * GROUP).min(cols - 3), cols - 3),
+                        "group {g} of {rows} x {cols}"
+                    );
+                }
+            }
+            let x: Vec<f64> = (0..cols * count).map(|j| fill(j * 17 + 1)).collect();
+            let reference = |fused: bool| -> Vec<u64> {
+                let mut out = Vec::with_capacity(rows * count);
+                for c in 0..count {
+                    for i in 0..rows {
+                        let xc = &x[c * cols..(c + 1) * cols];
+                        let s = (0..cols).fold(0.0f64, |s, j| {
+                            if fused {
+                                a(i, j).mul_add(xc[j], s)
+                            } else {
+                                a(i, j) * xc[j] + s
+                            }
+                        });
+                        out.push(s.to_bits());
+                    }
+                }
+                out
+            };
+            let run = |f: &dyn Fn(&mut Vec<f64>)| {
+                let mut out = vec![f64::NAN; rows * count];
+                f(&mut out);
+                out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            };
+            let (fused, plain) = (reference(true), reference(false));
+            let wide = run(&|o| m.fused_dots_many::<true, true>(&x, count, &mut Vec::new(), o));
+            let half = run(&|o| m.fused_dots_many::<true, false>(&x, count, &mut Vec::new(), o));
+            assert_eq!(wide, fused, "wide {rows}x{cols}");
+            assert_eq!(half, fused, "half {rows}x{cols}");
+            let p = run(&|o| m.fused_dots_many::<false, false>(&x, count, &mut Vec::new(), o));
+            assert_eq!(p, plain, "portable {rows}x{cols}");
+            for kernel in [Kernel::Avx2, Kernel::Avx512]
+                .into_iter()
+                .filter(|k| k.available())
+            {
+                let got = run(&|o| m.fused_dots(kernel, &x, count, &mut Vec::new(), o));
+                assert_eq!(got, fused, "{} {rows}x{cols}", kernel.name());
+            }
         }
     }
 

@@ -175,9 +175,9 @@ struct Shared {
 }
 
 /// `y = Y z + y_0 + y_1 t + Y_g f` with `‖ū - Ω t 1_θ‖² = ‖y‖² + (Ω t)² c`
-/// ([`crate::modal::NormFrame`]): the norm of a checkpoint in one product with `z`, fused
-/// multiply-adds in the vector kernels (not the bits of the norm from `q`: the same to
-/// round-off).
+/// ([`crate::modal::NormFrame`]), in a frame where `Y` is upper trapezoidal: the norm of a
+/// checkpoint in one product with `z`, fused multiply-adds in the vector kernels (not the
+/// bits of the norm from `q`: the same to round-off).
 #[derive(Debug, Default)]
 struct NormMap {
     rows: RowGroups,
@@ -456,18 +456,32 @@ impl SpectralStepper {
                     0.0
                 }
             };
-            // each row in the memory order of `BlockState::z` (per chunk, LANES first then
-            // LANES second components).
-            let mut map = NormMap {
-                rows: RowGroups::new(n, 2 * nb, |i, p| {
+            // y in the frame of an orthogonal U (‖Uᵀ y‖ = ‖y‖): with the columns in the memory
+            // order of `BlockState::z` (per chunk, LANES first then LANES second components)
+            // and U from the QR factors of [Y | y_0 y_1 Y_g] (Householder, faer, sequential),
+            // Uᵀ Y is upper trapezoidal: row i is zero before column i, so the dots of a group
+            // of rows start at its first row ([`RowGroups::fused_dots`]: about a quarter of
+            // the products of a checkpoint's norm at 30 + 60 modes).
+            let cols = 2 * nb;
+            let mut wide = faer::Mat::<f64>::from_fn(n, cols + 4, |i, p| {
+                if p < cols {
                     let (ch, comp, l) = (p / (2 * LANES), (p / LANES) % 2, p % LANES);
                     lrq(i, ch * LANES + l, comp)
-                }),
-                constant: (0..n).map(|i| up(i, &|k| recon0[k])).collect(),
-                slope: (0..n)
-                    .map(|i| up(i, &|k| recon1[k]) - omega_top * frame.shift[i])
-                    .collect(),
-                force: std::array::from_fn(|f| (0..n).map(|i| up(i, &|k| recon_g[f][k])).collect()),
+                } else {
+                    match p - cols {
+                        0 => up(i, &|k| recon0[k]),
+                        1 => up(i, &|k| recon1[k]) - omega_top * frame.shift[i],
+                        f => up(i, &|k| recon_g[f - 2][k]),
+                    }
+                }
+            });
+            wide = wide.qr().thin_R().to_owned();
+            let vector = |c: usize| -> Vec<f64> { (0..n).map(|i| wide[(i, cols + c)]).collect() };
+            let mut map = NormMap {
+                rows: RowGroups::new(n, cols, |i, p| wide[(i, p)]),
+                constant: vector(0),
+                slope: vector(1),
+                force: [vector(2), vector(3)],
                 omega_top,
                 rest: frame.rest,
             };
@@ -802,12 +816,22 @@ impl<R: Pack<N>, const N: usize> Batch<R, N> for SpectralBatch<R, N> {
             .zip(inputs.iter().zip(ts))
         {
             // y_i ← y_i + y_0i + y_1i t + Y_gi [f, t_b], element by element (no bounds
-            // checks, no chain between elements: it vectorizes), then ‖y‖² in order: the
-            // same operations in the same order as one loop doing both.
+            // checks, no chain between elements: it vectorizes), then ‖y‖² in four partial
+            // sums (element i into sum i % 4, then the rest in order): four chains of
+            // additions side by side instead of one n long.
             for ((((yi, &a), &b), &f0), &f1) in y.iter_mut().zip(c0).zip(c1).zip(g0).zip(g1) {
                 *yi = *yi + a + b * t + f0 * force + f1 * torque;
             }
-            let s = y.iter().fold(0.0, |s, v| s + v * v);
+            let (body, tail) = y.as_chunks::<4>();
+            let mut part = [0.0f64; 4];
+            for v in body {
+                for k in 0..4 {
+                    part[k] += v[k] * v[k];
+                }
+            }
+            let s = tail
+                .iter()
+                .fold((part[0] + part[1]) + (part[2] + part[3]), |s, v| s + v * v);
             let rot = map.omega_top * tc;
             *o = s + rot * rot * map.rest;
         }
