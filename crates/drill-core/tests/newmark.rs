@@ -6,7 +6,9 @@ mod common;
 use common::{default, full, paper, short, within};
 use drill_core::modal::{DynamicModel, Structure};
 use drill_core::params::Basis;
-use drill_core::run::{run_with, uses_near_form, uses_spectral_step, RunOptions, StepForm};
+use drill_core::run::{
+    compact_chunks, run_with, uses_near_form, uses_spectral_step, RunOptions, StepForm,
+};
 use drill_core::uncertainty::{draw_germs, Germs};
 use drill_core::{simulate, Record};
 
@@ -132,6 +134,13 @@ fn the_near_form_gives_the_dense_step_of_the_random_model() {
                 "{dispersion:?} {i}"
             );
             assert!(uses_spectral_step(&p, &model, &germs).unwrap());
+            // 91 blocks in 12 chunks of eight: all but the last (three blocks and five of
+            // padding) in the compact form, whichever way the block form was found.
+            assert_eq!(
+                compact_chunks(&p, &model, &germs).unwrap(),
+                (11, 12),
+                "{dispersion:?} {i}"
+            );
             auto_and_dense(&p, &model, &germs, &format!("{dispersion:?} {i}"));
         }
     }

@@ -5,6 +5,12 @@
 //! `split`, `u_k = B_k z_k`: the stepper has moved their drive `c_0 + c_1 t` into a steady
 //! part of the state (four loads less per eight blocks).
 //!
+//! in the chunks before `compact` every block is a pair in its rotation-scaling form, `B_k =
+//! [[b_0, b_1], [-b_1, b_0]]`, in a basis that scales its bit force input `g_f,k` to `(1, 0)`
+//! ([`crate::newmark::spectral`]): the loop there reads `b_0, b_1` and `g_t,k` only, four
+//! loads less per block than a general chunk, with the bits of the general chunk holding
+//! those values.
+//!
 //! two kernels: [`advance_portable`] (the scalar reference) and [`advance_avx2`] (AVX2 with
 //! FMA). the summation order is fixed by [`LANES`], whatever the instruction set.
 
@@ -58,7 +64,8 @@ pub struct BlockState {
     pub u: [[f64; LANES]; 2],
 }
 
-/// the block loop with `kernel`, the drive `c_0 + c_1 t` from chunk `split` on; returns the
+/// the block loop with `kernel`, compact pairs in the chunks before `compact` (see the
+/// module doc), the drive `c_0 + c_1 t` from chunk `split` on; returns the
 /// first `R` forms.
 #[inline(always)]
 pub fn advance<const R: usize>(
@@ -67,16 +74,17 @@ pub fn advance<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
-    split: usize,
+    (compact, split): (usize, usize),
 ) -> [f64; R] {
+    debug_assert!(compact <= split, "compact pairs have no drive");
     match kernel {
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Kernel::Avx2` is only ever chosen when the CPU has AVX2 and FMA.
-        Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t, split) },
+        Kernel::Avx2 => unsafe { advance_avx2::<R>(coef, state, last, t, (compact, split)) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `Kernel::Avx512` is only ever chosen when the CPU has AVX-512 and FMA.
-        Kernel::Avx512 => unsafe { advance_avx512::<R>(coef, state, last, t, split) },
-        _ => advance_portable::<R>(coef, state, last, t, split),
+        Kernel::Avx512 => unsafe { advance_avx512::<R>(coef, state, last, t, (compact, split)) },
+        _ => advance_portable::<R>(coef, state, last, t, (compact, split)),
     }
 }
 
@@ -89,20 +97,33 @@ pub(crate) fn advance_portable<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
-    split: usize,
+    (compact, split): (usize, usize),
 ) -> [f64; R] {
     let [force, torque] = last;
     let mut acc = [[0.0f64; LANES]; R];
     for (g, (c, s)) in coef.iter().zip(state.iter_mut()).enumerate() {
         let affine = g >= split;
         let mut z = [[0.0f64; LANES]; 2];
-        for comp in 0..2 {
+        let mut u = [[0.0f64; LANES]; 2];
+        if g < compact {
+            // `gf = (1, 0)`, `B_k = [[b_0, b_1], [-b_1, b_0]]`, no drive.
             for l in 0..LANES {
-                z[comp][l] = s.u[comp][l] + (c.gf[comp][l] * force + c.gt[comp][l] * torque);
+                z[0][l] = s.u[0][l] + (force + c.gt[0][l] * torque);
+                z[1][l] = s.u[1][l] + c.gt[1][l] * torque;
+            }
+            for l in 0..LANES {
+                let (b0, b1) = (c.b[0][l], c.b[1][l]);
+                u[0][l] = b0 * z[0][l] + b1 * z[1][l];
+                u[1][l] = -(b1 * z[0][l]) + b0 * z[1][l];
+            }
+        } else {
+            for comp in 0..2 {
+                for l in 0..LANES {
+                    z[comp][l] = s.u[comp][l] + (c.gf[comp][l] * force + c.gt[comp][l] * torque);
+                }
             }
         }
-        let mut u = [[0.0f64; LANES]; 2];
-        for comp in 0..2 {
+        for comp in (0..2).filter(|_| g >= compact) {
             for l in 0..LANES {
                 let bz = c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l];
                 u[comp][l] = if affine {
@@ -137,7 +158,7 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
-    split: usize,
+    (compact, split): (usize, usize),
 ) -> [f64; R] {
     use std::arch::x86_64::*;
     let f = _mm256_set1_pd(last[0]);
@@ -153,15 +174,25 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
         let affine = g >= split;
         for (h, o) in [(0usize, 0usize), (1, 4)] {
             let mut z = [_mm256_setzero_pd(); 2];
-            for comp in 0..2 {
-                z[comp] = _mm256_fmadd_pd(
-                    ld!(c.gt[comp], o),
-                    tq,
-                    _mm256_fmadd_pd(ld!(c.gf[comp], o), f, ld!(s.u[comp], o)),
-                );
-            }
             let mut u = [_mm256_setzero_pd(); 2];
-            for comp in 0..2 {
+            if g < compact {
+                // `gf = (1, 0)` (`fma(1, f, u) = u + f`, `fma(0, f, u) = u`) and `B_k = [[b_0,
+                // b_1], [-b_1, b_0]]`: the bits of the general chunk with those values.
+                z[0] = _mm256_fmadd_pd(ld!(c.gt[0], o), tq, _mm256_add_pd(f, ld!(s.u[0], o)));
+                z[1] = _mm256_fmadd_pd(ld!(c.gt[1], o), tq, ld!(s.u[1], o));
+                let (b0, b1) = (ld!(c.b[0], o), ld!(c.b[1], o));
+                u[0] = _mm256_fmadd_pd(b0, z[0], _mm256_mul_pd(b1, z[1]));
+                u[1] = _mm256_fnmadd_pd(b1, z[0], _mm256_mul_pd(b0, z[1]));
+            } else {
+                for comp in 0..2 {
+                    z[comp] = _mm256_fmadd_pd(
+                        ld!(c.gt[comp], o),
+                        tq,
+                        _mm256_fmadd_pd(ld!(c.gf[comp], o), f, ld!(s.u[comp], o)),
+                    );
+                }
+            }
+            for comp in (0..2).filter(|_| g >= compact) {
                 u[comp] = if affine {
                     _mm256_fmadd_pd(
                         ld!(c.b[2 * comp], o),
@@ -209,7 +240,7 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
     state: &mut [BlockState],
     last: [f64; 2],
     t: f64,
-    split: usize,
+    (compact, split): (usize, usize),
 ) -> [f64; R] {
     use std::arch::x86_64::*;
     let f = _mm512_set1_pd(last[0]);
@@ -224,15 +255,24 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
     for (g, (c, s)) in coef.iter().zip(state.iter_mut()).enumerate() {
         let affine = g >= split;
         let mut z = [_mm512_setzero_pd(); 2];
-        for comp in 0..2 {
-            z[comp] = _mm512_fmadd_pd(
-                ld!(c.gt[comp]),
-                tq,
-                _mm512_fmadd_pd(ld!(c.gf[comp]), f, ld!(s.u[comp])),
-            );
-        }
         let mut u = [_mm512_setzero_pd(); 2];
-        for comp in 0..2 {
+        if g < compact {
+            // the compact pairs: the operations of `advance_avx2`.
+            z[0] = _mm512_fmadd_pd(ld!(c.gt[0]), tq, _mm512_add_pd(f, ld!(s.u[0])));
+            z[1] = _mm512_fmadd_pd(ld!(c.gt[1]), tq, ld!(s.u[1]));
+            let (b0, b1) = (ld!(c.b[0]), ld!(c.b[1]));
+            u[0] = _mm512_fmadd_pd(b0, z[0], _mm512_mul_pd(b1, z[1]));
+            u[1] = _mm512_fnmadd_pd(b1, z[0], _mm512_mul_pd(b0, z[1]));
+        } else {
+            for comp in 0..2 {
+                z[comp] = _mm512_fmadd_pd(
+                    ld!(c.gt[comp]),
+                    tq,
+                    _mm512_fmadd_pd(ld!(c.gf[comp]), f, ld!(s.u[comp])),
+                );
+            }
+        }
+        for comp in (0..2).filter(|_| g >= compact) {
             u[comp] = if affine {
                 _mm512_fmadd_pd(
                     ld!(c.b[2 * comp]),
@@ -278,15 +318,16 @@ mod tests {
 
     #[test]
     fn vector_and_portable_block_loops_agree() {
-        // the drive in every chunk, in the second only, in none.
-        for split in [0, 1, 2] {
-            agree(split);
+        // the drive in every chunk, in the second only, in none; compact pairs in no chunk,
+        // in the first.
+        for (compact, split) in [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2)] {
+            agree(compact, split);
         }
     }
 
-    /// the kernels with the drive from chunk `split` on.
-    fn agree(split: usize) {
-        // a deterministic pseudo-random fill of two chunks.
+    /// two chunks of pseudo-random coefficients and states, the chunks before `compact` in
+    /// the compact form (`B_k = [[b_0, b_1], [-b_1, b_0]]`, `gf = (1, 0)`).
+    fn fill(compact: usize) -> (Vec<Blocks>, Vec<BlockState>) {
         let mut x = 0.123456789f64;
         let mut next = || {
             x = (x * 997.0 + 0.1).fract();
@@ -308,33 +349,75 @@ mod tests {
                 r.iter_mut().flatten().for_each(|v| *v = next());
             }
         }
+        for c in coef.iter_mut().take(compact) {
+            c.b[2] = c.b[1].map(|v| -v);
+            c.b[3] = c.b[0];
+            c.gf = [[1.0; LANES], [0.0; LANES]];
+        }
         for s in state.iter_mut() {
             s.u.iter_mut().flatten().for_each(|v| *v = next());
         }
-        let mut s2 = state.clone();
-        let state_before = state.clone();
-        let a = advance_portable::<ROWS>(&coef, &mut state, [1.5e5, -2e3], 61.25, split);
-        if Kernel::Avx2.available() {
-            // SAFETY: detected above.
-            let b = unsafe { advance_avx2::<ROWS>(&coef, &mut s2, [1.5e5, -2e3], 61.25, split) };
-            if Kernel::Avx512.available() {
-                // the AVX-512 loop: the bits of the AVX2 one.
-                let mut s3 = state_before.clone();
-                // SAFETY: detected above.
-                let c =
-                    unsafe { advance_avx512::<ROWS>(&coef, &mut s3, [1.5e5, -2e3], 61.25, split) };
-                assert_eq!(b, c);
-                for (p, q) in s2.iter().zip(&s3) {
-                    assert_eq!(p.u, q.u);
-                    assert_eq!(p.z, q.z);
-                }
+        (coef, state)
+    }
+
+    /// each kernel with the chunks before `compact` taken in the compact form.
+    fn run(
+        kernel: Kernel,
+        coef: &[Blocks],
+        state: &mut [BlockState],
+        compact: usize,
+        split: usize,
+    ) -> [f64; ROWS] {
+        let (last, t) = ([1.5e5, -2e3], 61.25);
+        match kernel {
+            // SAFETY: the callers check `available`.
+            Kernel::Avx2 => unsafe { advance_avx2::<ROWS>(coef, state, last, t, (compact, split)) },
+            // SAFETY: as above.
+            Kernel::Avx512 => unsafe {
+                advance_avx512::<ROWS>(coef, state, last, t, (compact, split))
+            },
+            Kernel::Portable => advance_portable::<ROWS>(coef, state, last, t, (compact, split)),
+        }
+    }
+
+    /// the kernels with the drive from chunk `split` on and compact pairs before `compact`:
+    /// the vector kernels to round-off of the portable one and with each other's bits; the
+    /// compact chunks with the bits of the same coefficients taken in the general form.
+    fn agree(compact: usize, split: usize) {
+        let (coef, state) = fill(compact);
+        let kernels: Vec<Kernel> = [Kernel::Portable, Kernel::Avx2, Kernel::Avx512]
+            .into_iter()
+            .filter(|k| k.available())
+            .collect();
+        let mut outs = Vec::new();
+        for &kernel in &kernels {
+            let (mut s1, mut s2) = (state.clone(), state.clone());
+            let a = run(kernel, &coef, &mut s1, compact, split);
+            let b = run(kernel, &coef, &mut s2, 0, split);
+            assert_eq!(a, b, "{} compact {compact} split {split}", kernel.name());
+            for (p, q) in s1.iter().zip(&s2) {
+                assert_eq!(p.u, q.u);
+                assert_eq!(p.z, q.z);
             }
-            for (x, y) in a.iter().zip(&b) {
+            outs.push((kernel, a, s1));
+        }
+        let (_, a, sa) = &outs[0];
+        for (kernel, b, sb) in &outs[1..] {
+            for (x, y) in a.iter().zip(b) {
                 assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0), "{x} vs {y}");
             }
-            for (p, q) in state.iter().zip(&s2) {
+            for (p, q) in sa.iter().zip(sb) {
                 for (x, y) in p.u.iter().flatten().zip(q.u.iter().flatten()) {
                     assert!((x - y).abs() <= 1e-12 * x.abs().max(1.0));
+                }
+            }
+            if *kernel == Kernel::Avx512 {
+                // the AVX-512 loop: the bits of the AVX2 one.
+                let (_, c, sc) = &outs[1];
+                assert_eq!(b, c);
+                for (p, q) in sb.iter().zip(sc) {
+                    assert_eq!(p.u, q.u);
+                    assert_eq!(p.z, q.z);
                 }
             }
         }

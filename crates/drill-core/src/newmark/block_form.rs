@@ -17,6 +17,9 @@ pub struct BlockForm {
     /// the blocks of `qinv` in the order of `q` and `blocks` ([`BlockForm::reordered`];
     /// empty: the same).
     pub order: Vec<usize>,
+    /// `S_k⁻¹` (row-major) of a change of basis within each block, `Q ← Q S`
+    /// ([`BlockForm::rescaled`]; empty: none): `Q⁻¹` is `S⁻¹` after `qinv` and `order`.
+    pub scale: Vec<[f64; 4]>,
 }
 
 /// `A U = U S` of a real square matrix: the eigenvalues' real and imaginary parts, and `U`
@@ -116,6 +119,10 @@ impl BlockForm {
     /// the same form with its blocks in `order` (block `s` of the new form is block
     /// `order[s]` of this one).
     pub fn reordered(self, order: &[usize]) -> Self {
+        assert!(
+            self.scale.is_empty(),
+            "a form is reordered before its blocks are rescaled"
+        );
         let m = 2 * self.blocks.len();
         let old = |s: usize| {
             if self.order.is_empty() {
@@ -132,18 +139,60 @@ impl BlockForm {
             blocks: order.iter().map(|&b| self.blocks[b]).collect(),
             order: order.iter().map(|&b| old(b)).collect(),
             qinv: self.qinv,
+            scale: Vec::new(),
         }
+    }
+
+    /// the same form in the basis `Q S` (`S` block diagonal, `S_k` and `S_k⁻¹` row-major per
+    /// block; `None`: the identity), with the blocks `blocks` (those of `S⁻¹ B S`, which the
+    /// caller knows).
+    pub fn rescaled(self, s: &[Option<([f64; 4], [f64; 4])>], blocks: Vec<[f64; 4]>) -> Self {
+        let m = 2 * self.blocks.len();
+        assert!(s.len() == self.blocks.len() && blocks.len() == self.blocks.len());
+        assert!(self.scale.is_empty(), "a form is rescaled once");
+        let mut q = self.q;
+        for row in q.chunks_exact_mut(m) {
+            for (k, sk) in s.iter().enumerate() {
+                if let Some((sk, _)) = sk {
+                    let (x, y) = (row[2 * k], row[2 * k + 1]);
+                    row[2 * k] = x * sk[0] + y * sk[2];
+                    row[2 * k + 1] = x * sk[1] + y * sk[3];
+                }
+            }
+        }
+        let scale = s
+            .iter()
+            .map(|sk| sk.map_or([1.0, 0.0, 0.0, 1.0], |(_, inv)| inv))
+            .collect();
+        Self {
+            q,
+            blocks,
+            scale,
+            ..self
+        }
+    }
+
+    /// `S⁻¹ x` of [`BlockForm::rescaled`], block by block.
+    fn unscale(&self, mut x: Vec<f64>) -> Vec<f64> {
+        for (k, si) in self.scale.iter().enumerate() {
+            let (a, b) = (x[2 * k], x[2 * k + 1]);
+            x[2 * k] = si[0] * a + si[1] * b;
+            x[2 * k + 1] = si[2] * a + si[3] * b;
+        }
+        x
     }
 
     /// `Q⁻¹ x` (for a matrix, each entry the sum over the row in order).
     pub fn solve(&self, x: &[f64]) -> Vec<f64> {
         let z = self.solve_unordered(x);
         if self.order.is_empty() {
-            return z;
+            return self.unscale(z);
         }
-        (0..z.len())
-            .map(|r| z[2 * self.order[r / 2] + r % 2])
-            .collect()
+        self.unscale(
+            (0..z.len())
+                .map(|r| z[2 * self.order[r / 2] + r % 2])
+                .collect(),
+        )
     }
 
     /// `Q⁻¹ x` in the order of `qinv`.
@@ -162,13 +211,23 @@ impl BlockForm {
     /// `Q⁻¹`, row-major.
     pub fn inverse(&self) -> Vec<f64> {
         let inv = self.inverse_unordered();
-        if self.order.is_empty() {
-            return inv;
-        }
         let m = 2 * self.blocks.len();
-        (0..m * m)
-            .map(|k| inv[(2 * self.order[k / m / 2] + (k / m) % 2) * m + k % m])
-            .collect()
+        let mut inv = if self.order.is_empty() {
+            inv
+        } else {
+            (0..m * m)
+                .map(|k| inv[(2 * self.order[k / m / 2] + (k / m) % 2) * m + k % m])
+                .collect()
+        };
+        // S⁻¹ from the left: rows 2k and 2k + 1 of each block.
+        for (k, si) in self.scale.iter().enumerate() {
+            for c in 0..m {
+                let (a, b) = (inv[2 * k * m + c], inv[(2 * k + 1) * m + c]);
+                inv[2 * k * m + c] = si[0] * a + si[1] * b;
+                inv[(2 * k + 1) * m + c] = si[2] * a + si[3] * b;
+            }
+        }
+        inv
     }
 
     /// `Q⁻¹` in the order of `qinv`.
@@ -289,6 +348,7 @@ pub(crate) fn checked(
         qinv: QInverse::Matrix(row_major(&qinv)),
         blocks,
         order: Vec::new(),
+        scale: Vec::new(),
     })
 }
 
@@ -325,6 +385,7 @@ pub(crate) fn checked_lu(
         qinv: QInverse::Lu(lu),
         blocks,
         order: Vec::new(),
+        scale: Vec::new(),
     })
 }
 

@@ -108,7 +108,7 @@ impl MapForm {
 /// the canonical form of a `2 × 2` block: `[[a, b], [-b, a]]` (eigenvalues `a ± i b`,
 /// `b ≠ 0`) or `diag(l1, l2)`.
 #[derive(Debug, Clone, Copy)]
-enum Canon {
+pub(crate) enum Canon {
     Pair { a: f64, b: f64 },
     Reals { l1: f64, l2: f64 },
 }
@@ -142,7 +142,7 @@ impl Canon {
 /// `S` (row-major) with `S⁻¹ D S` canonical, the canonical form, and `S⁻¹`; `None` when `S`
 /// would be ill-conditioned (a nearly defective block).
 #[inline(always)]
-fn canonical(d: [f64; 4]) -> Option<([f64; 4], Canon, [f64; 4])> {
+pub(crate) fn canonical(d: [f64; 4]) -> Option<([f64; 4], Canon, [f64; 4])> {
     let [w00, w01, w10, w11] = d;
     let mean = 0.5 * (w00 + w11);
     let hd = 0.5 * (w00 - w11);

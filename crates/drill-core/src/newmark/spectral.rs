@@ -18,7 +18,7 @@
 use std::sync::Arc;
 
 use super::block_form::{block_diagonalise, BlockForm};
-use super::near_form::{block_diagonalise_near, MapForm};
+use super::near_form::{block_diagonalise_near, canonical, Canon, MapForm};
 use super::{
     Batch, DenseSystem, Drive, LinearSystem, NormBuffers, Schedule, State, NEWMARK_BETA, STAGED,
 };
@@ -99,6 +99,58 @@ impl Steady {
     }
 }
 
+/// a block in the compact form of the block loop ([`blocks`]): the change of basis `S` and
+/// `S⁻¹` (row-major) within the block, and the block `S⁻¹ B_k S = [[a, c], [-c, a]]`.
+#[derive(Debug, Clone, Copy)]
+struct Compact {
+    s: [f64; 4],
+    sinv: [f64; 4],
+    block: [f64; 4],
+}
+
+/// `S` for the block `b` of a form (`g`: the bit force's input `Q⁻¹ E g_0` there) that puts
+/// it in the rotation-scaling form `[[a, c], [-c, a]]` of its pair `a ± i c` and scales the
+/// input to `(1, 0)`: `S = S_c R`, `S_c` the block's canonical basis, `R = [[h_0, -h_1],
+/// [h_1, h_0]]` with `h = S_c⁻¹ g` (`R` commutes with the canonical block, is conformal,
+/// and maps `(1, 0)` to `h`). `None` for two real eigenvalues, a block near 1 (its drive
+/// stays in the block loop), an input that is zero there, or `cond(S_c) > 100`.
+fn compact_pair(b: &[f64; 4], g: [f64; 2]) -> Option<Compact> {
+    if Steady::near_one(b) {
+        return None;
+    }
+    let (sc, canon, sc_inv) = canonical(*b)?;
+    let Canon::Pair { a, b: c } = canon else {
+        return None;
+    };
+    let size = |x: [f64; 4]| (x[0].abs() + x[1].abs()).max(x[2].abs() + x[3].abs());
+    if size(sc) * size(sc_inv) > 100.0 {
+        return None;
+    }
+    let h = [
+        sc_inv[0] * g[0] + sc_inv[1] * g[1],
+        sc_inv[2] * g[0] + sc_inv[3] * g[1],
+    ];
+    let r2 = h[0] * h[0] + h[1] * h[1];
+    if !r2.is_normal() {
+        return None;
+    }
+    let mul = |x: [f64; 4], y: [f64; 4]| {
+        [
+            x[0] * y[0] + x[1] * y[2],
+            x[0] * y[1] + x[1] * y[3],
+            x[2] * y[0] + x[3] * y[2],
+            x[2] * y[1] + x[3] * y[3],
+        ]
+    };
+    let r = [h[0], -h[1], h[1], h[0]];
+    let r_inv = [h[0] / r2, h[1] / r2, -h[1] / r2, h[0] / r2];
+    Some(Compact {
+        s: mul(sc, r),
+        sinv: mul(r_inv, sc_inv),
+        block: [a, c, -c, a],
+    })
+}
+
 /// a vector by blocks in the memory order of `BlockState::z` (per chunk of [`LANES`]
 /// blocks, their first then their second components), as the norm's rows take it.
 fn flat_z(z: &ZVec) -> Vec<f64> {
@@ -165,6 +217,8 @@ struct Shared {
     dt: f64,
     /// `Q` and `Q⁻¹` (to start from another state).
     form: BlockForm,
+    /// the chunks before this one hold compact pairs only ([`compact_pair`]).
+    compact: usize,
     /// the first chunk in which the block loop adds the drive `c_0 + c_1 t`. the blocks of
     /// the chunks before it have a [`Steady`] part instead: their state is `ζ = u - α - β t`,
     /// with `α` here (to start from another state).
@@ -349,17 +403,43 @@ impl SpectralStepper {
             None => block_diagonalise(&t, m)?,
         };
         let nb = form.blocks.len().div_ceil(LANES) * LANES;
-        // the blocks with an eigenvalue near 1 keep their drive in the block loop: last,
-        // in the chunks from `split` on.
-        let (keep, drive): (Vec<usize>, Vec<usize>) =
-            (0..form.blocks.len()).partition(|&k| !Steady::near_one(&form.blocks[k]));
-        let (form, split) = if drive.is_empty() {
-            (form, nb / LANES)
+        // the pairs that the block loop takes in its compact form ([`compact_pair`]) first,
+        // in the chunks before `compact`; the blocks with an eigenvalue near 1, which keep
+        // their drive in the block loop, last, in the chunks from `split` on.
+        let gz = form.solve(&lift(&g[0]));
+        let shapes: Vec<Option<Compact>> = (0..form.blocks.len())
+            .map(|k| compact_pair(&form.blocks[k], [gz[2 * k], gz[2 * k + 1]]))
+            .collect();
+        let (pairs, rest): (Vec<usize>, Vec<usize>) =
+            (0..form.blocks.len()).partition(|&k| shapes[k].is_some());
+        let (keep, drive): (Vec<usize>, Vec<usize>) = rest
+            .into_iter()
+            .partition(|&k| !Steady::near_one(&form.blocks[k]));
+        let compact = pairs.len() / LANES;
+        let split = if drive.is_empty() {
+            nb / LANES
         } else {
-            (
-                form.reordered(&[keep.clone(), drive].concat()),
-                keep.len() / LANES,
-            )
+            (pairs.len() + keep.len()) / LANES
+        };
+        let order = [pairs.clone(), keep, drive].concat();
+        let form = if order.iter().enumerate().all(|(s, &k)| s == k) {
+            form
+        } else {
+            form.reordered(&order)
+        };
+        let form = if pairs.is_empty() {
+            form
+        } else {
+            let s: Vec<_> = order
+                .iter()
+                .map(|&k| shapes[k].map(|c| (c.s, c.sinv)))
+                .collect();
+            let blocks = order
+                .iter()
+                .zip(&form.blocks)
+                .map(|(&k, b)| shapes[k].map_or(*b, |c| c.block))
+                .collect();
+            form.rescaled(&s, blocks)
         };
         let basis = Basis { form, m, nb };
 
@@ -406,7 +486,12 @@ impl SpectralStepper {
 
         // everything in the z basis.
         let rows_z: [ZVec; ROWS] = std::array::from_fn(|k| basis.row(&x_rows[k]));
-        let input = [basis.vector(&lift(&g[0])), basis.vector(&lift(&g[1]))];
+        let mut input = [basis.vector(&lift(&g[0])), basis.vector(&lift(&g[1]))];
+        // the compact pairs' bit force input is (1, 0) to round-off: exactly, as the block
+        // loop takes it.
+        for z in input[0].iter_mut().take(pairs.len()) {
+            *z = [1.0, 0.0];
+        }
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
@@ -527,6 +612,7 @@ impl SpectralStepper {
         }
         let shared = Shared {
             split,
+            compact,
             alpha: steady.alpha,
             coef,
             norm,
@@ -548,6 +634,12 @@ impl SpectralStepper {
             kernel,
         };
         Ok(template.restart(start))
+    }
+
+    /// the chunks of its block loop that hold compact pairs only
+    /// ([`crate::kernels::blocks`]), and all its chunks.
+    pub fn compact_chunks(&self) -> (usize, usize) {
+        (self.shared.compact, self.shared.coef.len())
     }
 
     /// the same recurrence from the start `start`, with the coefficients shared.
@@ -707,8 +799,15 @@ impl<R: Pack<N>, const N: usize> SpectralBatch<R, N> {
         for (l, s) in self.lanes.iter_mut().enumerate() {
             if (live >> l) & 1 != 0 {
                 let last = [self.last[0].lane(l), self.last[1].lane(l)];
-                let (coef, split) = (&s.shared.coef, s.shared.split);
-                let acc = blocks::advance::<F>(self.kernel, coef, &mut s.state, last, t, split);
+                let (coef, split, compact) = (&s.shared.coef, s.shared.split, s.shared.compact);
+                let acc = blocks::advance::<F>(
+                    self.kernel,
+                    coef,
+                    &mut s.state,
+                    last,
+                    t,
+                    (compact, split),
+                );
                 for (a, x) in self.acc_lanes.iter_mut().zip(acc) {
                     a[l] = x;
                 }

@@ -292,16 +292,32 @@ pub fn uses_near_form(params: &Params, model: &DynamicModel, germs: &Germs) -> R
     })
 }
 
-/// `f` of the random system of a run of the reduced `model` with `germs`, its drive and the
-/// mean model's block form; `false` for the full-order model.
-fn step_setup(
+/// the chunks of the block loop of a run of the reduced `model` with `germs` that hold compact
+/// pairs only ([`crate::kernels::blocks`]), and all its chunks; `(0, 0)` for the full-order
+/// model or a run that takes the dense step.
+pub fn compact_chunks(
     params: &Params,
     model: &DynamicModel,
     germs: &Germs,
-    f: impl FnOnce(&DenseSystem, &Drive, Option<&MapForm>) -> bool,
-) -> Result<bool> {
+) -> Result<(usize, usize)> {
+    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
+    step_setup(params, model, germs, |sys, drive, near| {
+        let s0 = Start::new(model, sys, &law);
+        SpectralStepper::near(sys, drive, &s0.state, Kernel::Portable, near)
+            .map_or((0, 0), |s| s.compact_chunks())
+    })
+}
+
+/// `f` of the random system of a run of the reduced `model` with `germs`, its drive and the
+/// mean model's block form; `T::default()` (`false`) for the full-order model.
+fn step_setup<T: Default>(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+    f: impl FnOnce(&DenseSystem, &Drive, Option<&MapForm>) -> T,
+) -> Result<T> {
     let Structure::Modal { omega, rigid, .. } = &model.structure else {
-        return Ok(false);
+        return Ok(T::default());
     };
     let sys = dense_system(model, omega, *rigid, germs, params.integration.time_step)?;
     let rows = output_rows(model);
