@@ -251,11 +251,12 @@ fn simulate_from_the_cache_gives_the_bits_of_a_fresh_model() {
 
 #[test]
 fn the_widest_batch_keeps_its_block_coefficients_in_the_l1_budget() {
-    // 22 coefficients per block, eight blocks per group (1408 bytes): with eight lanes
-    // (avx512) the paper's 13 modes (2 groups) run eight together, the default 19 (3 groups)
-    // four, 30 + 60 + 1 (12 groups) one; with four lanes (avx2, portable) 13 and 19 modes run
-    // four; the full-order model shares one system across its lanes (eight with a vector
-    // kernel).
+    // 22 coefficients per block, eight blocks per group (1408 bytes, 1152 in a group of
+    // compact pairs, all groups but the last): with eight lanes (avx512) the paper's 13
+    // modes (2 groups, 2560 bytes) run eight together, the default 19 (3 groups, 3712
+    // bytes) four, 30 + 60 + 1 (12 groups, 14080 bytes) two; with four lanes (avx2,
+    // portable) 13 and 19 modes run four, 30 + 60 + 1 two; the full-order model shares one
+    // system across its lanes (eight with a vector kernel).
     let at = |p: &drill_core::Params, kernel: Kernel| {
         let model = DynamicModel::new(p, 100.0, 100e3).unwrap();
         (model.n, drill_core::run::widest(kernel, &model))
@@ -267,8 +268,8 @@ fn the_widest_batch_keeps_its_block_coefficients_in_the_l1_budget() {
     let mut large = default();
     large.model.axial_modes = 30;
     large.model.torsional_modes = 60;
-    assert_eq!(at(&large, Kernel::Avx512), (91, 1));
-    assert_eq!(at(&large, Kernel::Avx2), (91, 1));
+    assert_eq!(at(&large, Kernel::Avx512), (91, 2));
+    assert_eq!(at(&large, Kernel::Avx2), (91, 2));
     let full = common::full(drill_core::params::Basis::ClampedTop);
     assert_eq!(at(&full, Kernel::Avx512).1, 8);
     assert_eq!(at(&full, Kernel::Avx2).1, 8);

@@ -27,18 +27,34 @@ use crate::uncertainty::Germs;
 /// [`Kernel::batch`]).
 pub const BATCH: usize = 4;
 
-/// the block coefficients a batch may keep in the L1 data cache: 24 KiB, half the 48 KiB of
-/// the AVX-512 machines. measured there (CPU time per realization, one thread): 30 + 60
-/// modes, 17 KB of coefficients each, 41 ms with one lane against 47 ms with eight (whose
-/// 135 KB come from L2 at every step); 19 modes, 4.2 KB each, 4 lanes 8 % faster than 8;
-/// 13 modes, 2.8 KB each, 8 lanes fastest.
-pub const L1_BUDGET: usize = 24 * 1024;
+/// the block coefficients a batch may keep in the L1 data cache: 28 KiB (the AVX2 machine
+/// has 32 KiB, the AVX-512 ones 48). with [`coefficient_bytes`], it keeps what was measured
+/// fastest:
+/// - on the AVX-512 machines (CPU time per realization, one thread): 30 + 60 modes, 41 ms
+///   with one lane against 47 ms with eight (whose 135 KB come from L2 at every step); 19
+///   modes, 4 lanes 8 % faster than 8 (8 × 3.7 KB); 13 modes, 8 lanes fastest (8 × 2.6 KB);
+/// - on the AVX2 machine, with compact pairs (`ab.py`, 30 + 60 modes, one lane against two,
+///   2 × 14.1 KB; the same bits): two lanes 1.040 times faster (6 rounds of 16, 5 faster).
+///   before compact pairs (2 × 16.9 KB), two lanes were 0.98 times as fast.
+pub const L1_BUDGET: usize = 28 * 1024;
+
+/// the bytes of block coefficients a step of one realization reads, at most: its chunks'
+/// [`Blocks`], less the four lines (of 64 bytes) that a chunk of compact pairs does not read
+/// ([`crate::kernels::blocks`]). all chunks but the last are taken as compact: at 30 + 60
+/// modes 11 of 12 are (tested), and a realization whose form has fewer compact pairs reads
+/// a few lines more.
+pub fn coefficient_bytes(model: &DynamicModel) -> usize {
+    const COMPACT_SAVES: usize = 4 * 64;
+    let chunks = model.n.div_ceil(LANES);
+    chunks * std::mem::size_of::<Blocks>() - chunks.saturating_sub(1) * COMPACT_SAVES
+}
 
 /// the widest batch of `model` with `kernel`: [`Kernel::batch`], halved while the block
-/// coefficients of its realizations exceed [`L1_BUDGET`]. the full-order model's lanes
-/// share one system and its tridiagonal solves keep few lane values live: eight with either
-/// vector kernel (with AVX2, in two registers: 58.6 against 77.9 ms per realization with
-/// four, one thread, medians of five interleaved rounds), four with the portable one.
+/// coefficients of its realizations ([`coefficient_bytes`]) exceed [`L1_BUDGET`]. the
+/// full-order model's lanes share one system and its tridiagonal solves keep few lane
+/// values live: eight with either vector kernel (with AVX2, in two registers: 58.6 against
+/// 77.9 ms per realization with four, one thread, medians of five interleaved rounds), four
+/// with the portable one.
 pub fn widest(kernel: Kernel, model: &DynamicModel) -> usize {
     let Structure::Modal { .. } = model.structure else {
         return match kernel {
@@ -47,7 +63,7 @@ pub fn widest(kernel: Kernel, model: &DynamicModel) -> usize {
         };
     };
     let mut lanes = kernel.batch();
-    let each = model.n.div_ceil(LANES) * std::mem::size_of::<Blocks>();
+    let each = coefficient_bytes(model);
     while lanes > 1 && lanes * each > L1_BUDGET {
         lanes /= 2;
     }
