@@ -122,15 +122,15 @@ pub(crate) fn advance_portable<const R: usize>(
                     z[comp][l] = s.u[comp][l] + (c.gf[comp][l] * force + c.gt[comp][l] * torque);
                 }
             }
-        }
-        for comp in (0..2).filter(|_| g >= compact) {
-            for l in 0..LANES {
-                let bz = c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l];
-                u[comp][l] = if affine {
-                    bz + (c.c0[comp][l] + c.c1[comp][l] * t)
-                } else {
-                    bz
-                };
+            for comp in 0..2 {
+                for l in 0..LANES {
+                    let bz = c.b[2 * comp][l] * z[0][l] + c.b[2 * comp + 1][l] * z[1][l];
+                    u[comp][l] = if affine {
+                        bz + (c.c0[comp][l] + c.c1[comp][l] * t)
+                    } else {
+                        bz
+                    };
+                }
             }
         }
         for (r, acc) in acc.iter_mut().enumerate() {
@@ -191,25 +191,25 @@ pub(crate) unsafe fn advance_avx2<const R: usize>(
                         _mm256_fmadd_pd(ld!(c.gf[comp], o), f, ld!(s.u[comp], o)),
                     );
                 }
-            }
-            for comp in (0..2).filter(|_| g >= compact) {
-                u[comp] = if affine {
-                    _mm256_fmadd_pd(
-                        ld!(c.b[2 * comp], o),
-                        z[0],
+                for comp in 0..2 {
+                    u[comp] = if affine {
                         _mm256_fmadd_pd(
-                            ld!(c.b[2 * comp + 1], o),
-                            z[1],
-                            _mm256_fmadd_pd(ld!(c.c1[comp], o), tt, ld!(c.c0[comp], o)),
-                        ),
-                    )
-                } else {
-                    _mm256_fmadd_pd(
-                        ld!(c.b[2 * comp], o),
-                        z[0],
-                        _mm256_mul_pd(ld!(c.b[2 * comp + 1], o), z[1]),
-                    )
-                };
+                            ld!(c.b[2 * comp], o),
+                            z[0],
+                            _mm256_fmadd_pd(
+                                ld!(c.b[2 * comp + 1], o),
+                                z[1],
+                                _mm256_fmadd_pd(ld!(c.c1[comp], o), tt, ld!(c.c0[comp], o)),
+                            ),
+                        )
+                    } else {
+                        _mm256_fmadd_pd(
+                            ld!(c.b[2 * comp], o),
+                            z[0],
+                            _mm256_mul_pd(ld!(c.b[2 * comp + 1], o), z[1]),
+                        )
+                    };
+                }
             }
             for (r, acc) in acc.iter_mut().enumerate() {
                 acc[h] = _mm256_fmadd_pd(
@@ -271,25 +271,25 @@ pub(crate) unsafe fn advance_avx512<const R: usize>(
                     _mm512_fmadd_pd(ld!(c.gf[comp]), f, ld!(s.u[comp])),
                 );
             }
-        }
-        for comp in (0..2).filter(|_| g >= compact) {
-            u[comp] = if affine {
-                _mm512_fmadd_pd(
-                    ld!(c.b[2 * comp]),
-                    z[0],
+            for comp in 0..2 {
+                u[comp] = if affine {
                     _mm512_fmadd_pd(
-                        ld!(c.b[2 * comp + 1]),
-                        z[1],
-                        _mm512_fmadd_pd(ld!(c.c1[comp]), tt, ld!(c.c0[comp])),
-                    ),
-                )
-            } else {
-                _mm512_fmadd_pd(
-                    ld!(c.b[2 * comp]),
-                    z[0],
-                    _mm512_mul_pd(ld!(c.b[2 * comp + 1]), z[1]),
-                )
-            };
+                        ld!(c.b[2 * comp]),
+                        z[0],
+                        _mm512_fmadd_pd(
+                            ld!(c.b[2 * comp + 1]),
+                            z[1],
+                            _mm512_fmadd_pd(ld!(c.c1[comp]), tt, ld!(c.c0[comp])),
+                        ),
+                    )
+                } else {
+                    _mm512_fmadd_pd(
+                        ld!(c.b[2 * comp]),
+                        z[0],
+                        _mm512_mul_pd(ld!(c.b[2 * comp + 1]), z[1]),
+                    )
+                };
+            }
         }
         for (r, acc) in acc.iter_mut().enumerate() {
             *acc = _mm512_fmadd_pd(

@@ -183,7 +183,7 @@ pub(crate) fn canonical(d: [f64; 4]) -> Option<([f64; 4], Canon, [f64; 4])> {
 
 /// the `2 × 2` product `x y` (row-major).
 #[inline(always)]
-fn mul2(x: [f64; 4], y: [f64; 4]) -> [f64; 4] {
+pub(crate) fn mul2(x: [f64; 4], y: [f64; 4]) -> [f64; 4] {
     [
         x[0] * y[0] + x[1] * y[2],
         x[0] * y[1] + x[1] * y[3],

@@ -18,7 +18,7 @@
 use std::sync::Arc;
 
 use super::block_form::{block_diagonalise, BlockForm};
-use super::near_form::{block_diagonalise_near, canonical, Canon, MapForm};
+use super::near_form::{block_diagonalise_near, canonical, mul2, Canon, MapForm};
 use super::{
     Batch, DenseSystem, Drive, LinearSystem, NormBuffers, Schedule, State, NEWMARK_BETA, STAGED,
 };
@@ -134,19 +134,11 @@ fn compact_pair(b: &[f64; 4], g: [f64; 2]) -> Option<Compact> {
     if !r2.is_normal() {
         return None;
     }
-    let mul = |x: [f64; 4], y: [f64; 4]| {
-        [
-            x[0] * y[0] + x[1] * y[2],
-            x[0] * y[1] + x[1] * y[3],
-            x[2] * y[0] + x[3] * y[2],
-            x[2] * y[1] + x[3] * y[3],
-        ]
-    };
     let r = [h[0], -h[1], h[1], h[0]];
     let r_inv = [h[0] / r2, h[1] / r2, -h[1] / r2, h[0] / r2];
     Some(Compact {
-        s: mul(sc, r),
-        sinv: mul(r_inv, sc_inv),
+        s: mul2(sc, r),
+        sinv: mul2(r_inv, sc_inv),
         block: [a, c, -c, a],
     })
 }
@@ -486,12 +478,17 @@ impl SpectralStepper {
 
         // everything in the z basis.
         let rows_z: [ZVec; ROWS] = std::array::from_fn(|k| basis.row(&x_rows[k]));
-        let mut input = [basis.vector(&lift(&g[0])), basis.vector(&lift(&g[1]))];
-        // the compact pairs' bit force input is (1, 0) to round-off: exactly, as the block
-        // loop takes it.
-        for z in input[0].iter_mut().take(pairs.len()) {
-            *z = [1.0, 0.0];
+        // the bit force input from its solve above, in the new order: (1, 0) in the compact
+        // pairs (to round-off in their basis: exactly, as the block loop takes it), the same
+        // elsewhere (their basis did not change).
+        let mut force_input = vec![[0.0; 2]; nb];
+        for (z, &k) in force_input.iter_mut().zip(&order) {
+            *z = match shapes[k] {
+                Some(_) => [1.0, 0.0],
+                None => [gz[2 * k], gz[2 * k + 1]],
+            };
         }
+        let input = [force_input, basis.vector(&lift(&g[1]))];
         let row_input: [[f64; 2]; ROWS] =
             std::array::from_fn(|k| [zdot(&rows_z[k], &input[0]), zdot(&rows_z[k], &input[1])]);
         let (c0, c1) = (basis.vector(&c0x), basis.vector(&c1x));
