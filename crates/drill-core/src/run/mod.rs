@@ -273,10 +273,21 @@ fn alone<B: Batch<f64, 1>>(kernel: Kernel, lane: Lane, batch: &mut B) -> Result<
 /// whether a run of the reduced `model` with `germs` takes the spectral step (rather than
 /// falling back to the dense one); `false` for the full-order model.
 pub fn uses_spectral_step(params: &Params, model: &DynamicModel, germs: &Germs) -> Result<bool> {
+    Ok(spectral_chunks(params, model, germs)?.is_some())
+}
+
+/// [`compact_chunks`] of a run that takes the spectral step, `None` otherwise.
+fn spectral_chunks(
+    params: &Params,
+    model: &DynamicModel,
+    germs: &Germs,
+) -> Result<Option<(usize, usize)>> {
     let law = BitRock::new(&params.bit_rock, germs.bit_rock);
     step_setup(params, model, germs, |sys, drive, near| {
         let s0 = Start::new(model, sys, &law);
-        SpectralStepper::near(sys, drive, &s0.state, Kernel::Portable, near).is_ok()
+        SpectralStepper::near(sys, drive, &s0.state, Kernel::Portable, near)
+            .ok()
+            .map(|s| s.compact_chunks())
     })
 }
 
@@ -300,16 +311,11 @@ pub fn compact_chunks(
     model: &DynamicModel,
     germs: &Germs,
 ) -> Result<(usize, usize)> {
-    let law = BitRock::new(&params.bit_rock, germs.bit_rock);
-    step_setup(params, model, germs, |sys, drive, near| {
-        let s0 = Start::new(model, sys, &law);
-        SpectralStepper::near(sys, drive, &s0.state, Kernel::Portable, near)
-            .map_or((0, 0), |s| s.compact_chunks())
-    })
+    Ok(spectral_chunks(params, model, germs)?.unwrap_or((0, 0)))
 }
 
 /// `f` of the random system of a run of the reduced `model` with `germs`, its drive and the
-/// mean model's block form; `T::default()` (`false`) for the full-order model.
+/// mean model's block form; `T::default()` (`None`, `false`) for the full-order model.
 fn step_setup<T: Default>(
     params: &Params,
     model: &DynamicModel,
